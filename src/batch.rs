@@ -25,7 +25,6 @@
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 use serde::Deserialize;
@@ -156,12 +155,12 @@ impl std::str::FromStr for Shard {
 }
 
 /// Outcome of one job.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct JobResult {
     /// The job.
     pub job: Job,
-    /// Bytes written, or the reason it failed.
-    pub outcome: std::result::Result<u64, String>,
+    /// Bytes written, or why it failed.
+    pub outcome: Result<u64>,
 }
 
 /// A stature in millimetres as the shortest text at 0.01 mm resolution (`1.7` → `1700`, `1.4505` → `1450.5`).
@@ -402,13 +401,9 @@ pub fn run_job(job: &Job, settings: &Settings, dir: &Path) -> Result<u64> {
 /// Runs every job in parallel over the cores, calling `done` after each (from any thread); returns the
 /// results in job order. One failing job never stops the others.
 pub fn run_all(jobs: &[Job], settings: &Settings, dir: &Path, done: &(dyn Fn(&JobResult) + Sync)) -> Vec<JobResult> {
-    let total = AtomicU64::new(0);
     jobs.par_iter()
         .map(|job| {
-            let outcome = run_job(job, settings, dir).map_err(|e| e.to_string());
-            if let Ok(b) = outcome {
-                total.fetch_add(b, Ordering::Relaxed);
-            }
+            let outcome = run_job(job, settings, dir);
             let r = JobResult { job: job.clone(), outcome };
             done(&r);
             r

@@ -37,7 +37,7 @@
 use serde::de::{Deserializer, MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, FieldPath, Kind, Problem, Result, Source};
 use crate::rig::{Angles, Dof, PerDof, Rig, sums};
 
 /// Tolerance, degrees, within which a sum counts as equal to its target.
@@ -83,33 +83,40 @@ impl BendParams {
         self.initiator.unwrap_or((a + b) / 2)
     }
 
-    /// Checks the parameters against a rig of `n` joints; `file` names where they came from.
-    pub fn validate(&self, n: usize, file: &str) -> Result<()> {
+    /// Every problem of the parameters against a rig of `n` joints, with paths relative to the
+    /// parameters (`resistance`, `target.flexion`).
+    pub fn problems(&self, n: usize) -> Vec<Problem> {
+        let mut out = Vec::new();
         for d in Dof::ALL {
             if !self.target[d].is_finite() {
-                return Err(Error::invalid(file, format!("target.{}", d.name()), "is not a finite number of degrees"));
+                out.push(Problem::new(FieldPath::root().field("target").field(d.name()), Kind::NotFinite, "is not a finite number of degrees"));
             }
         }
         let (a, b) = self.range();
         if b >= n {
-            return Err(Error::invalid(file, "to", format!("joint index {b} is past the last joint ({})", n - 1)));
+            out.push(Problem::new("to", Kind::OutOfRange, format!("joint index {b} is past the last joint ({})", n.saturating_sub(1))));
         }
         if !(self.resistance.is_finite() && (0.0..=1.0).contains(&self.resistance)) {
-            return Err(Error::invalid(file, "resistance", format!("{} must be between 0 and 1 (0 = none, 1 = full)", self.resistance)));
+            out.push(Problem::new("resistance", Kind::OutOfRange, format!("{} must be between 0 and 1 (0 = none, 1 = full)", self.resistance)));
         }
         let k = self.initiator_index();
+        let outside = |j: usize| format!("joint {j} lies outside the active range {a}..={b}; choose a joint between from and to");
         if k < a || k > b {
-            return Err(Error::invalid(file, "initiator", format!("joint {k} lies outside the active range {a}..={b}; choose a joint between from and to")));
+            out.push(Problem::new("initiator", Kind::OutOfRange, outside(k)));
         }
         if let Some(r) = self.resistor {
             if r < a || r > b {
-                return Err(Error::invalid(file, "resistor", format!("joint {r} lies outside the active range {a}..={b}; choose a joint between from and to")));
-            }
-            if r == k {
-                return Err(Error::invalid(file, "resistor", format!("joint {r} is also the initiator; the resistor must be another joint")));
+                out.push(Problem::new("resistor", Kind::OutOfRange, outside(r)));
+            } else if r == k {
+                out.push(Problem::new("resistor", Kind::Conflict, format!("joint {r} is also the initiator; the resistor must be another joint")));
             }
         }
-        Ok(())
+        out
+    }
+
+    /// Checks the parameters against a rig of `n` joints; `source` names where they came from.
+    pub fn validate(&self, n: usize, source: impl Into<Source>) -> Result<()> {
+        Error::check(source, self.problems(n))
     }
 }
 
@@ -145,9 +152,10 @@ pub struct BendResult {
 /// angles outside the limits).
 pub fn bend(rig: &Rig, current: &[Angles], params: &BendParams) -> Result<BendResult> {
     let n = rig.joints.len();
-    params.validate(n, "bend")?;
+    params.validate(n, Source::Value("bend parameters"))?;
+    let pose = Source::Value("current pose");
     if current.len() != n {
-        return Err(Error::invalid("current pose", "joints", format!("has {} joints but rig `{}` has {n}", current.len(), rig.name)));
+        return Err(Error::at(pose, "joints", Kind::Mismatch, format!("has {} joints but rig `{}` has {n}", current.len(), rig.name)));
     }
     let mut joints = current.to_vec();
     let mut reached = [true; 3];
@@ -158,15 +166,17 @@ pub fn bend(rig: &Rig, current: &[Angles], params: &BendParams) -> Result<BendRe
         for (i, j) in rig.joints.iter().enumerate() {
             let [lo, hi] = j.limits.get(d);
             let c = current[i][d];
+            let at = || FieldPath::root().field("joints").index(i).label(&j.name).field(d.name());
             if !c.is_finite() {
-                return Err(Error::invalid("current pose", format!("joints[{i}] ({}).{}", j.name, d.name()), "is not a finite number"));
+                return Err(Error::at(pose, at(), Kind::NotFinite, "is not a finite number"));
             }
             // Values a hair outside (from a JSON round trip) are taken as on the limit.
             let eps = 1e-7 * (1.0 + hi.abs().max(lo.abs()));
             if c < lo - eps || c > hi + eps {
-                return Err(Error::invalid(
-                    "current pose",
-                    format!("joints[{i}] ({}).{}", j.name, d.name()),
+                return Err(Error::at(
+                    pose,
+                    at(),
+                    Kind::OutOfRange,
                     format!("{c} lies outside the joint's limits [{lo}, {hi}]; give a pose within the limits"),
                 ));
             }
@@ -534,26 +544,30 @@ impl<'de> Deserialize<'de> for BendSpec {
 }
 
 impl BendSpec {
-    /// Resolves joint names against `rig` and checks the parameters; `file` and `prefix` (e.g.
-    /// `keys[2].moves[0].`) name the input in errors.
-    pub fn resolve(&self, rig: &Rig, target: Angles, file: &str, prefix: &str) -> Result<BendParams> {
+    /// Resolves joint names against `rig` and checks the parameters; `source` and `prefix` (e.g.
+    /// `keys[2].moves[0]`) place every problem in the input.
+    pub fn resolve(&self, rig: &Rig, target: Angles, source: impl Into<Source>, prefix: &FieldPath) -> Result<BendParams> {
         let n = rig.joints.len();
-        let find = |v: &Option<String>, field: &str| -> Result<Option<usize>> {
-            v.as_deref().map(|s| rig.joint_index(s, &format!("{file}: {prefix}{field}"))).transpose()
+        let mut problems = Vec::new();
+        let mut find = |v: &Option<String>, field: &str| -> Option<usize> {
+            let i = rig.joint_index(v.as_deref()?);
+            i.map_err(|p| problems.push(p.under(&prefix.field(field)))).ok()
         };
+        let (from, to) = (find(&self.from, "from"), find(&self.to, "to"));
+        let (initiator, resistor) = (find(&self.initiator, "initiator"), find(&self.resistor, "resistor"));
         let params = BendParams {
             target,
-            from: find(&self.from, "from")?.unwrap_or(0),
-            to: find(&self.to, "to")?.unwrap_or(n - 1),
-            initiator: find(&self.initiator, "initiator")?,
-            resistor: find(&self.resistor, "resistor")?,
+            from: from.unwrap_or(0),
+            to: to.unwrap_or(n - 1),
+            initiator,
+            resistor,
             resistance: self.resistance.unwrap_or(0.0),
             zero_interp: self.zero_interp.unwrap_or(true),
         };
-        params.validate(n, file).map_err(|e| match e {
-            Error::Invalid { file, field, problem } => Error::Invalid { file, field: format!("{prefix}{field}"), problem },
-            other => other,
-        })?;
+        if problems.is_empty() {
+            problems = params.problems(n).into_iter().map(|p| p.under(prefix)).collect();
+        }
+        Error::check(source, problems)?;
         Ok(params)
     }
 }

@@ -63,7 +63,7 @@ use serde::de::{MapAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::bend::{BendParams, BendSpec, bend};
-use crate::error::{Error, Result};
+use crate::error::{Error, FieldPath, Kind, Problem, Result, Source};
 use crate::pose::joint_rotation;
 use crate::rig::{Angles, Dof, PerDof, Rig, sums};
 
@@ -149,6 +149,32 @@ impl Move {
     /// The JSON keys of a move: [`BendSpec::FIELDS`], then the goal's.
     pub const FIELDS: [&'static str; 8] = ["from", "to", "initiator", "resistor", "resistance", "zero_interp", "target", "offset"];
 
+    /// Exactly one goal, naming at least one DOF, every value finite; `at` is the move's path.
+    fn check_goal(&self, at: &FieldPath, out: &mut Vec<Problem>) {
+        let (field, goal) = match (&self.target, &self.offset) {
+            (Some(_), Some(_)) => {
+                let text = "is given together with `target`; give one of them (offset from the rest sums, or absolute sums)";
+                return out.push(Problem::new(at.field("offset"), Kind::Conflict, text));
+            }
+            (None, None) => {
+                let text = "has neither `target` nor `offset`; give one, e.g. \"offset\": {\"flexion\": 10}";
+                return out.push(Problem::new(at.clone(), Kind::Missing, text));
+            }
+            (Some(t), None) => ("target", t),
+            (None, Some(o)) => ("offset", o),
+        };
+        if Dof::ALL.iter().all(|&d| goal[d].is_none()) {
+            out.push(Problem::new(at.field(field), Kind::Missing, "names no degree of freedom; give at least one of flexion, axial, lateral"));
+        }
+        for d in Dof::ALL {
+            if let Some(v) = goal[d]
+                && !v.is_finite()
+            {
+                out.push(Problem::new(at.field(field).field(d.name()), Kind::NotFinite, format!("{v} is not a finite number of degrees")));
+            }
+        }
+    }
+
     /// The goal and the name of its field (`target` or `offset`); `None` before validation.
     fn goal(&self) -> Option<(&'static str, &PartialAngles)> {
         match (&self.target, &self.offset) {
@@ -228,7 +254,7 @@ impl Clip {
     /// A built-in clip by name (one of [`BUILTIN_CLIPS`]).
     pub fn builtin(name: &str) -> Result<Clip> {
         let text = builtin_text(name).ok_or_else(|| {
-            Error::invalid("command line", "CLIP", format!("`{name}` is not a built-in clip ({})", BUILTIN_CLIPS.join(", ")))
+            Error::at(Source::Arguments, "clip", Kind::Unknown, format!("`{name}` is not a built-in clip ({})", BUILTIN_CLIPS.join(", ")))
         })?;
         Clip::from_json(text, &format!("built-in clip {name}"), name)
     }
@@ -242,9 +268,10 @@ impl Clip {
         if path.exists() {
             return Clip::load(path);
         }
-        Err(Error::invalid(
-            "command line",
-            "CLIP",
+        Err(Error::at(
+            Source::Arguments,
+            "clip",
+            Kind::Unknown,
             format!(
                 "`{spec}` is neither a built-in clip ({}) nor an existing file; give one of those names or a clip file's path",
                 BUILTIN_CLIPS.join(", ")
@@ -277,68 +304,66 @@ impl Clip {
     }
 
     /// Checks what can be checked without a rig: keys present and increasing in time, every move with
-    /// exactly one finite goal, a positive cycle length and rate.
+    /// exactly one finite goal, a positive cycle length and rate. The error lists every problem.
     pub fn validate(&self, file: &str) -> Result<()> {
-        let bad = |field: String, problem: String| Err(Error::invalid(file, field, problem));
+        let mut out = Vec::new();
         if self.keys.is_empty() {
-            return bad("keys".into(), "is empty; give at least one key with a `time` and `moves`".into());
+            out.push(Problem::new("keys", Kind::Missing, "is empty; give at least one key with a `time` and `moves`"));
         }
         if let Some(fps) = self.fps
             && !(fps.is_finite() && fps.fract() == 0.0 && (1.0..=MAX_FPS as f64).contains(&fps))
         {
-            return bad("fps".into(), format!("{fps} must be a whole number of frames per second between 1 and {MAX_FPS}"));
+            out.push(Problem::new("fps", Kind::OutOfRange, format!("{fps} must be a whole number of frames per second between 1 and {MAX_FPS}")));
         }
         let mut prev: Option<f64> = None;
         for (k, key) in self.keys.iter().enumerate() {
-            let at = |f: &str| format!("keys[{k}].{f}");
+            let at = FieldPath::root().field("keys").index(k);
             if !(key.time.is_finite() && key.time >= 0.0) {
-                return bad(at("time"), format!("{} must be a time in seconds, 0 or more", key.time));
-            }
-            if let Some(p) = prev
+                out.push(Problem::new(at.field("time"), Kind::OutOfRange, format!("{} must be a time in seconds, 0 or more", key.time)));
+            } else if let Some(p) = prev
                 && key.time <= p
             {
-                return bad(at("time"), format!("{} s is not after keys[{}].time ({p} s); key times must increase", key.time, k - 1));
+                out.push(Problem::new(
+                    at.field("time"),
+                    Kind::Order,
+                    format!("{} s is not after keys[{}].time ({p} s); key times must increase", key.time, k - 1),
+                ));
             }
             prev = Some(key.time);
             if key.moves.is_empty() {
-                return bad(at("moves"), "is empty; give at least one move (a range and a `target` or `offset`)".into());
+                out.push(Problem::new(at.field("moves"), Kind::Missing, "is empty; give at least one move (a range and a `target` or `offset`)"));
             }
             for (m, mv) in key.moves.iter().enumerate() {
-                let at = |f: &str| format!("keys[{k}].moves[{m}].{f}");
-                let (field, goal) = match (&mv.target, &mv.offset) {
-                    (Some(_), Some(_)) => {
-                        return bad(at("offset"), "is given together with `target`; give one of them (offset from the rest sums, or absolute sums)".into());
-                    }
-                    (None, None) => {
-                        return bad(format!("keys[{k}].moves[{m}]"), "has neither `target` nor `offset`; give one, e.g. \"offset\": {\"flexion\": 10}".into());
-                    }
-                    (Some(t), None) => ("target", t),
-                    (None, Some(o)) => ("offset", o),
-                };
-                if Dof::ALL.iter().all(|&d| goal.get(d).is_none()) {
-                    return bad(at(field), "names no degree of freedom; give at least one of flexion, axial, lateral".into());
-                }
-                for d in Dof::ALL {
-                    if let Some(v) = goal.get(d)
-                        && !v.is_finite()
-                    {
-                        return bad(at(&format!("{field}.{}", d.name())), format!("{v} is not a finite number of degrees"));
-                    }
-                }
+                mv.check_goal(&at.field("moves").index(m), &mut out);
             }
         }
         let last = self.keys.last().map(|k| k.time).unwrap_or(0.0);
         let short = crate::show::short;
         match self.duration {
-            Some(d) if !(d.is_finite() && d > 0.0) => bad("duration".into(), format!("{} must be a positive number of seconds", short(d))),
-            Some(d) if d < last => bad("duration".into(), format!("{} s ends before the last key ({} s); make it at least {}", short(d), short(last), short(last))),
-            None if last <= 0.0 => bad("duration".into(), "is missing and the only key is at 0 s, so the clip lasts 0 s; give a `duration` in seconds".into()),
-            _ if self.cycle() < MIN_CYCLE => {
-                let field = if self.duration.is_some() { "duration".to_string() } else { format!("keys[{}].time", self.keys.len() - 1) };
-                bad(field, format!("makes a cycle of {} s, shorter than the {MIN_CYCLE} s a clip's cycle may be; give a `duration` of at least {MIN_CYCLE} s", short(self.cycle())))
+            Some(d) if !(d.is_finite() && d > 0.0) => {
+                out.push(Problem::new("duration", Kind::OutOfRange, format!("{} must be a positive number of seconds", short(d))))
             }
-            _ => Ok(()),
+            Some(d) if d < last => out.push(Problem::new(
+                "duration",
+                Kind::OutOfRange,
+                format!("{} s ends before the last key ({} s); make it at least {}", short(d), short(last), short(last)),
+            )),
+            None if last <= 0.0 && !self.keys.is_empty() => out.push(Problem::new(
+                "duration",
+                Kind::Missing,
+                "is missing and the only key is at 0 s, so the clip lasts 0 s; give a `duration` in seconds",
+            )),
+            _ if !self.keys.is_empty() && self.cycle() < MIN_CYCLE => {
+                let field = if self.duration.is_some() { "duration".to_string() } else { format!("keys[{}].time", self.keys.len() - 1) };
+                let text = format!(
+                    "makes a cycle of {} s, shorter than the {MIN_CYCLE} s a clip's cycle may be; give a `duration` of at least {MIN_CYCLE} s",
+                    short(self.cycle())
+                );
+                out.push(Problem::new(field, Kind::OutOfRange, text))
+            }
+            _ => {}
         }
+        Error::check(file, out)
     }
 
     /// Length of one cycle, seconds.
@@ -351,53 +376,63 @@ impl Clip {
         self.fps.map(|f| f as u32).unwrap_or(DEFAULT_FPS)
     }
 
-    /// Resolves joints and goals against `rig`; `file` names the clip in errors. Errors name the key,
-    /// move and field, e.g. an unknown joint in `keys[1].moves[0].initiator` or a goal outside what the
-    /// range reaches.
+    /// Resolves joints and goals against `rig`; `file` names the clip in errors. The error lists every
+    /// problem with its key, move and field, e.g. an unknown joint in `keys[1].moves[0].initiator` or a
+    /// goal outside what the range reaches.
     pub fn plan(&self, rig: &Rig, file: &str) -> Result<Plan> {
         self.validate(file)?;
+        let mut problems = Vec::new();
         let mut keys = Vec::with_capacity(self.keys.len());
         for (k, key) in self.keys.iter().enumerate() {
             let mut moves = Vec::with_capacity(key.moves.len());
             for (m, mv) in key.moves.iter().enumerate() {
-                let prefix = format!("keys[{k}].moves[{m}].");
-                let params = mv.bend.resolve(rig, Angles::ZERO, file, &prefix)?;
-                let (a, b) = params.range();
-                let (field, goal_in) = mv.goal().expect("validated: exactly one of target/offset");
-                let range = &rig.joints[a..=b];
-                let mut goal = [None; 3];
-                for d in Dof::ALL {
-                    let Some(v) = goal_in.get(d) else { continue };
-                    let rest: f64 = range.iter().map(|j| j.rest[d]).sum();
-                    let lo: f64 = range.iter().map(|j| j.limits.get(d)[0]).sum();
-                    let hi: f64 = range.iter().map(|j| j.limits.get(d)[1]).sum();
-                    let g = if field == "offset" { rest + v } else { v };
-                    let eps = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
-                    if g < lo - eps || g > hi + eps {
-                        let (reach, unit) = if field == "offset" { ((lo - rest, hi - rest), "offset from rest") } else { ((lo, hi), "sum") };
-                        return Err(Error::invalid(
-                            file,
-                            format!("{prefix}{field}.{}", d.name()),
-                            format!(
-                                "{v}° is out of reach at {} s: joints {}..{} of rig `{}` can only give a {} {unit} in [{:.2}, {:.2}]°; stay within it or widen the range",
-                                key.time,
-                                rig.joints[a].name,
-                                rig.joints[b].name,
-                                rig.name,
-                                d.name(),
-                                reach.0,
-                                reach.1
-                            ),
-                        ));
-                    }
-                    goal[d as usize] = Some(g.clamp(lo, hi));
+                let at = FieldPath::root().field("keys").index(k).field("moves").index(m);
+                match mv.bend.resolve(rig, Angles::ZERO, file, &at) {
+                    Ok(params) => moves.extend(plan_move(rig, key.time, mv, params, &at, &mut problems)),
+                    Err(e) => problems.extend(e.problems().iter().cloned()),
                 }
-                moves.push(PlannedMove { params, goal, field: format!("{prefix}{field}") });
             }
             keys.push(PlannedKey { time: key.time, interpolation: key.interpolation.unwrap_or(self.interpolation), moves });
         }
+        Error::check(file, problems)?;
         Ok(Plan { name: self.name.clone(), file: file.to_string(), cycle: self.cycle(), keys })
     }
+}
+
+/// The goal of a validated move with resolved `params` as absolute range sums, or the problems of goals
+/// out of the range's reach on `rig` (at `time` s; `at` is the move's path).
+fn plan_move(rig: &Rig, time: f64, mv: &Move, params: BendParams, at: &FieldPath, problems: &mut Vec<Problem>) -> Option<PlannedMove> {
+    let (a, b) = params.range();
+    let (field, goal_in) = mv.goal().expect("validated: exactly one of target/offset");
+    let range = &rig.joints[a..=b];
+    let mut goal = [None; 3];
+    let before = problems.len();
+    for d in Dof::ALL {
+        let Some(v) = goal_in[d] else { continue };
+        let rest: f64 = range.iter().map(|j| j.rest[d]).sum();
+        let lo: f64 = range.iter().map(|j| j.limits[d][0]).sum();
+        let hi: f64 = range.iter().map(|j| j.limits[d][1]).sum();
+        let g = if field == "offset" { rest + v } else { v };
+        let eps = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
+        if g < lo - eps || g > hi + eps {
+            let (reach, unit) = if field == "offset" { ((lo - rest, hi - rest), "offset from rest") } else { ((lo, hi), "sum") };
+            problems.push(Problem::new(
+                at.field(field).field(d.name()),
+                Kind::Unreachable,
+                format!(
+                    "{v}° is out of reach at {time} s: joints {}..{} of rig `{}` can only give a {} {unit} in [{:.2}, {:.2}]°; stay within it or widen the range",
+                    rig.joints[a].name,
+                    rig.joints[b].name,
+                    rig.name,
+                    d.name(),
+                    reach.0,
+                    reach.1
+                ),
+            ));
+        }
+        goal[d as usize] = Some(g.clamp(lo, hi));
+    }
+    (problems.len() == before).then(|| PlannedMove { params, goal, field: at.field(field).as_str().to_string() })
 }
 
 /// A move resolved against a rig.
@@ -664,9 +699,10 @@ fn apply(rig: &Rig, plan: &Plan, key: &PlannedKey, pose: &mut Vec<Angles>, start
         let r = bend(rig, pose, &params)?;
         for d in Dof::ALL {
             if (r.sum[d] - params.target[d]).abs() > FRAME_TOLERANCE {
-                return Err(Error::invalid(
-                    &plan.file,
-                    format!("{}.{}", mv.field, d.name()),
+                return Err(Error::at(
+                    plan.file.as_str(),
+                    FieldPath::from(mv.field.as_str()).field(d.name()),
+                    Kind::Unreachable,
                     format!(
                         "could not be reached at {t:.3} s: the spine's {} sum is {:.4}° for a target of {:.4}° (reach {:.2}°) on rig `{}`; lower the goal or widen the range",
                         d.name(),

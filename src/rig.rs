@@ -12,7 +12,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, FieldPath, Kind, Problem, Result, Source};
 
 /// One rotational degree of freedom of a vertebral joint (the paper's Table 1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -351,16 +351,12 @@ impl Rig {
     /// A built-in rig by name (one of [`BUILTIN_RIGS`]).
     pub fn builtin(name: &str) -> Result<Rig> {
         let text = builtin_text(name).ok_or_else(|| {
-            Error::invalid(
-                "command line",
-                "--rig",
-                format!("`{name}` is neither a built-in rig ({}) nor a file", BUILTIN_RIGS.join(", ")),
-            )
+            Error::at(Source::Arguments, "rig", Kind::Unknown, format!("`{name}` is not a built-in rig ({})", BUILTIN_RIGS.join(", ")))
         })?;
         Rig::from_json(text, &format!("built-in rig {name}"))
     }
 
-    /// Resolves `--rig R`: a built-in name, else a path to a rig file.
+    /// Resolves a rig argument: a built-in name, else a path to a rig file.
     pub fn resolve(spec: &str) -> Result<Rig> {
         if builtin_text(spec).is_some() {
             return Rig::builtin(spec);
@@ -369,9 +365,10 @@ impl Rig {
         if path.exists() {
             return Rig::load(path);
         }
-        Err(Error::invalid(
-            "command line",
-            "--rig",
+        Err(Error::at(
+            Source::Arguments,
+            "rig",
+            Kind::Unknown,
             format!(
                 "`{spec}` is neither a built-in rig ({}) nor an existing file; give one of those names or a rig file's path",
                 BUILTIN_RIGS.join(", ")
@@ -396,126 +393,157 @@ impl Rig {
         serde_json::to_string_pretty(self).expect("a rig always serializes")
     }
 
-    /// Checks every invariant of the database, naming the file, joint and field of the first violation.
+    /// Checks every invariant of the database; the error lists every violation with its path
+    /// (`joints[3] (T4_T5).limits.lateral`).
     pub fn validate(&self, file: &str) -> Result<()> {
-        let bad = |field: String, problem: String| Err(Error::invalid(file, field, problem));
+        let mut out = Vec::new();
         if self.name.trim().is_empty() {
-            return bad("name".into(), "is empty; give the rig a name".into());
+            out.push(Problem::new("name", Kind::Missing, "is empty; give the rig a name"));
         }
         let n = self.joints.len();
         let max = crate::limits::get().joints;
         if n > max {
-            return bad("joints".into(), format!("has {n} joints, more than the {max} a rig may have (limit `joints`: one joint between each pair of vertebrae C0 … S5, top to bottom)"));
-        }
-        if n < 2 {
-            return bad("joints".into(), format!("has {n} joint(s); a spine needs at least 2"));
-        }
-        if self.vertebrae.len() != n - 1 {
-            return bad(
-                "vertebrae".into(),
+            let text = format!("has {n} joints, more than the {max} a rig may have (limit `joints`: one joint between each pair of vertebrae C0 … S5, top to bottom)");
+            out.push(Problem::new("joints", Kind::OutOfRange, text));
+        } else if n < 2 {
+            out.push(Problem::new("joints", Kind::Missing, format!("has {n} joint(s); a spine needs at least 2")));
+        } else if self.vertebrae.len() != n - 1 {
+            out.push(Problem::new(
+                "vertebrae",
+                Kind::Mismatch,
                 format!("has {} entries but {n} joints need {} (one between each pair of joints)", self.vertebrae.len(), n - 1),
-            );
-        }
-        let has_source = |k: &str| self.sources.contains_key(k);
-        let mut seen = std::collections::HashSet::new();
-        let mut above: Option<usize> = None;
-        for (i, j) in self.joints.iter().enumerate() {
-            let parts: Vec<&str> = j.name.split('_').collect();
-            let levels: Vec<Option<usize>> = parts.iter().map(|p| vertebra_level(p)).collect();
-            let (Some(up), Some(low)) = (levels.first().copied().flatten(), levels.get(1).copied().flatten()) else {
-                return bad(
-                    format!("joints[{i}].name"),
-                    format!("{} is not of the form X_Y with vertebra labels such as `T12_L1` (C0–C7, T1–T12, L1–L6, S1–S5)", crate::show::quoted(&j.name)),
-                );
-            };
-            if parts.len() != 2 || low <= up || above.is_some_and(|a| up < a) {
-                return bad(
-                    format!("joints[{i}].name"),
-                    format!("`{}` is out of order: joints go top to bottom, the upper vertebra above the lower, e.g. `T12_L1` then `L1_L2`", j.name),
-                );
+            ));
+        } else {
+            self.check_joint_names(&mut out);
+            for (i, j) in self.joints.iter().enumerate() {
+                self.check_joint(i, j, &mut out);
             }
-            above = Some(low);
-            if !seen.insert(j.name.clone()) {
-                return bad(format!("joints[{i}].name"), format!("`{}` appears twice; joint names must be unique", j.name));
-            }
-        }
-        for (i, j) in self.joints.iter().enumerate() {
-            let at = |f: &str| format!("joints[{i}] ({}).{f}", j.name);
-            for d in Dof::ALL {
-                let [lo, hi] = j.limits.get(d);
-                let r = j.rest[d];
-                let f = at(&format!("limits.{}", d.name()));
-                if !lo.is_finite() || !hi.is_finite() {
-                    return bad(f, "is not a finite number".into());
-                }
-                if lo > hi {
-                    return bad(f, format!("has min {lo} greater than max {hi}; swap them"));
-                }
-                if lo.abs() > 180.0 || hi.abs() > 180.0 {
-                    return bad(f, format!("[{lo}, {hi}] exceeds ±180 degrees; limits are degrees per joint"));
-                }
-                let f = at(&format!("rest.{}", d.name()));
-                if !r.is_finite() {
-                    return bad(f, "is not a finite number".into());
-                }
-                if r < lo || r > hi {
-                    return bad(f, format!("{r} lies outside the limits [{lo}, {hi}]; put the rest position within them"));
-                }
-            }
-            if !(j.disk_height.is_finite() && j.disk_height >= 0.0 && j.disk_height < 1.0) {
-                return bad(at("disk_height"), format!("{} must be a non-negative length in metres below 1", j.disk_height));
-            }
-            let a = j.flexion_axis;
-            if !(a.height.is_finite() && (0.0..=1.0).contains(&a.height)) {
-                return bad(at("flexion_axis.height"), format!("{} must be a fraction of the disk height in [0, 1]", a.height));
-            }
-            if !(a.depth.is_finite() && (-0.5..=0.5).contains(&a.depth)) {
-                return bad(at("flexion_axis.depth"), format!("{} must be a fraction of the body depth in [-0.5, 0.5]", a.depth));
-            }
-            for (f, key) in [
-                ("source.limits", &j.source.limits),
-                ("source.rest", &j.source.rest),
-                ("source.disk_height", &j.source.disk_height),
-                ("source.flexion_axis", &j.source.flexion_axis),
-            ] {
-                if !has_source(key) {
-                    return bad(at(f), format!("refers to `{key}`, which is not a key of `sources`; add the reference there"));
-                }
-            }
-            if i + 1 < n {
-                let below = &self.joints[i + 1];
-                if j.lower() != below.upper() {
-                    return bad(
-                        format!("joints[{i}].name"),
-                        format!("`{}` does not chain with the next joint `{}`: the lower vertebra of one must be the upper of the next", j.name, below.name),
-                    );
-                }
-                let v = &self.vertebrae[i];
-                if v.name != j.lower() {
-                    return bad(format!("vertebrae[{i}].name"), format!("is `{}` but lies between joints {} and {}, so it must be `{}`", v.name, j.name, below.name, j.lower()));
-                }
-            }
-        }
-        for (i, v) in self.vertebrae.iter().enumerate() {
-            for (k, axis) in ["width", "height", "depth"].iter().enumerate() {
-                let s = v.size[k];
-                if !(s.is_finite() && s > 0.0 && s < 1.0) {
-                    return bad(format!("vertebrae[{i}] ({}).size[{k}] ({axis})", v.name), format!("{s} must be a positive length in metres below 1"));
-                }
-            }
-            if !has_source(&v.source) {
-                return bad(format!("vertebrae[{i}] ({}).source", v.name), format!("refers to `{}`, which is not a key of `sources`", v.source));
-            }
+            self.check_vertebrae(&mut out);
         }
         for (f, v) in self.anthropometry.lengths() {
             if !(v.is_finite() && v > 0.0 && v < 5.0) {
-                return bad(format!("anthropometry.{f}"), format!("{v} must be a positive length in metres"));
+                out.push(Problem::new(FieldPath::root().field("anthropometry").field(f), Kind::OutOfRange, format!("{v} must be a positive length in metres")));
             }
         }
-        if !has_source(&self.anthropometry.source) {
-            return bad("anthropometry.source".into(), format!("refers to `{}`, which is not a key of `sources`", self.anthropometry.source));
+        if !self.sources.contains_key(&self.anthropometry.source) {
+            out.push(Problem::new(
+                "anthropometry.source",
+                Kind::Unknown,
+                format!("refers to `{}`, which is not a key of `sources`", self.anthropometry.source),
+            ));
         }
-        Ok(())
+        Error::check(file, out)
+    }
+
+    /// Joint names: `X_Y` with vertebra labels, top to bottom (the upper vertebra above the lower, each
+    /// joint below the one before), unique, each chaining with the next.
+    fn check_joint_names(&self, out: &mut Vec<Problem>) {
+        let mut seen = std::collections::HashSet::new();
+        let mut above: Option<usize> = None;
+        for (i, j) in self.joints.iter().enumerate() {
+            let at = FieldPath::root().field("joints").index(i).field("name");
+            let parts: Vec<&str> = j.name.split('_').collect();
+            let levels: Vec<Option<usize>> = parts.iter().map(|p| vertebra_level(p)).collect();
+            let (Some(up), Some(low)) = (levels.first().copied().flatten(), levels.get(1).copied().flatten()) else {
+                let text = format!("{} is not of the form X_Y with vertebra labels such as `T12_L1` (C0–C7, T1–T12, L1–L6, S1–S5)", crate::show::quoted(&j.name));
+                out.push(Problem::new(at, Kind::Form, text));
+                continue;
+            };
+            if parts.len() != 2 || low <= up || above.is_some_and(|a| up < a) {
+                let text = format!("`{}` is out of order: joints go top to bottom, the upper vertebra above the lower, e.g. `T12_L1` then `L1_L2`", j.name);
+                out.push(Problem::new(at, Kind::Order, text));
+                continue;
+            }
+            above = Some(low);
+            if !seen.insert(j.name.clone()) {
+                out.push(Problem::new(at.clone(), Kind::Duplicate, format!("`{}` appears twice; joint names must be unique", j.name)));
+            }
+            if let Some(below) = self.joints.get(i + 1)
+                && j.lower() != below.upper()
+            {
+                out.push(Problem::new(
+                    at,
+                    Kind::Order,
+                    format!("`{}` does not chain with the next joint `{}`: the lower vertebra of one must be the upper of the next", j.name, below.name),
+                ));
+            }
+        }
+    }
+
+    /// One joint's limits, rest angles, disk, flexion axis and source keys.
+    fn check_joint(&self, i: usize, j: &Joint, out: &mut Vec<Problem>) {
+        let at = FieldPath::root().field("joints").index(i).label(&j.name);
+        for d in Dof::ALL {
+            let [lo, hi] = j.limits[d];
+            let r = j.rest[d];
+            let f = at.field("limits").field(d.name());
+            if !lo.is_finite() || !hi.is_finite() {
+                out.push(Problem::new(f, Kind::NotFinite, "is not a finite number"));
+                continue;
+            }
+            if lo > hi {
+                out.push(Problem::new(f, Kind::Order, format!("has min {lo} greater than max {hi}; swap them")));
+                continue;
+            }
+            if lo.abs() > 180.0 || hi.abs() > 180.0 {
+                out.push(Problem::new(f, Kind::OutOfRange, format!("[{lo}, {hi}] exceeds ±180 degrees; limits are degrees per joint")));
+            }
+            let f = at.field("rest").field(d.name());
+            if !r.is_finite() {
+                out.push(Problem::new(f, Kind::NotFinite, "is not a finite number"));
+            } else if r < lo || r > hi {
+                out.push(Problem::new(f, Kind::OutOfRange, format!("{r} lies outside the limits [{lo}, {hi}]; put the rest position within them")));
+            }
+        }
+        if !(j.disk_height.is_finite() && j.disk_height >= 0.0 && j.disk_height < 1.0) {
+            out.push(Problem::new(at.field("disk_height"), Kind::OutOfRange, format!("{} must be a non-negative length in metres below 1", j.disk_height)));
+        }
+        let a = j.flexion_axis;
+        if !(a.height.is_finite() && (0.0..=1.0).contains(&a.height)) {
+            out.push(Problem::new(at.field("flexion_axis").field("height"), Kind::OutOfRange, format!("{} must be a fraction of the disk height in [0, 1]", a.height)));
+        }
+        if !(a.depth.is_finite() && (-0.5..=0.5).contains(&a.depth)) {
+            out.push(Problem::new(at.field("flexion_axis").field("depth"), Kind::OutOfRange, format!("{} must be a fraction of the body depth in [-0.5, 0.5]", a.depth)));
+        }
+        for (f, key) in [
+            ("limits", &j.source.limits),
+            ("rest", &j.source.rest),
+            ("disk_height", &j.source.disk_height),
+            ("flexion_axis", &j.source.flexion_axis),
+        ] {
+            if !self.sources.contains_key(key) {
+                out.push(Problem::new(
+                    at.field("source").field(f),
+                    Kind::Unknown,
+                    format!("refers to `{key}`, which is not a key of `sources`; add the reference there"),
+                ));
+            }
+        }
+    }
+
+    /// Vertebrae: named after the lower vertebra of the joint above, positive sizes, known sources.
+    fn check_vertebrae(&self, out: &mut Vec<Problem>) {
+        for (i, v) in self.vertebrae.iter().enumerate() {
+            let (above, below) = (&self.joints[i], &self.joints[i + 1]);
+            let at = FieldPath::root().field("vertebrae").index(i);
+            if v.name != above.lower() {
+                out.push(Problem::new(
+                    at.field("name"),
+                    Kind::Mismatch,
+                    format!("is `{}` but lies between joints {} and {}, so it must be `{}`", v.name, above.name, below.name, above.lower()),
+                ));
+            }
+            let at = at.label(&v.name);
+            for (k, axis) in ["width", "height", "depth"].iter().enumerate() {
+                let s = v.size[k];
+                if !(s.is_finite() && s > 0.0 && s < 1.0) {
+                    out.push(Problem::new(at.field("size").index(k).label(axis), Kind::OutOfRange, format!("{s} must be a positive length in metres below 1")));
+                }
+            }
+            if !self.sources.contains_key(&v.source) {
+                out.push(Problem::new(at.field("source"), Kind::Unknown, format!("refers to `{}`, which is not a key of `sources`", v.source)));
+            }
+        }
     }
 
     /// Number of joints.
@@ -545,8 +573,9 @@ impl Rig {
         (sums(&lo), sums(&hi))
     }
 
-    /// Finds a joint by name or by index (as text); `what` names the input in the error.
-    pub fn joint_index(&self, spec: &str, what: &str) -> Result<usize> {
+    /// Finds a joint by name (any case) or by index (as text); the problem (at the root path, for the
+    /// caller to place) names the rig and an example.
+    pub fn joint_index(&self, spec: &str) -> std::result::Result<usize, Problem> {
         let spec = spec.trim();
         if let Some(i) = self.joints.iter().position(|j| j.name.eq_ignore_ascii_case(spec)) {
             return Ok(i);
@@ -556,20 +585,19 @@ impl Rig {
         {
             return Ok(i);
         }
-        Err(Error::UnknownJoint {
-            what: what.into(),
-            name: spec.into(),
-            rig: self.name.clone(),
-            example: self.joints[self.joints.len() / 2].name.clone(),
-            count: self.joints.len(),
-        })
+        let n = self.joints.len();
+        Err(Problem::new(
+            FieldPath::root(),
+            Kind::Unknown,
+            format!("names no joint `{spec}` in rig `{}`; use a joint name such as `{}` or an index 0..{n}", self.name, self.joints[n / 2].name),
+        ))
     }
 
     /// The same rig scaled to another stature: every length (vertebra sizes, disks, anthropometry)
     /// multiplied by `stature / self.anthropometry.stature`; angles unchanged.
     pub fn scaled_to_stature(&self, stature: f64, name: &str) -> Result<Rig> {
         if !(stature.is_finite() && stature > 0.5 && stature < 3.0) {
-            return Err(Error::invalid("command line", "stature", format!("{stature} m is not a human stature; give metres between 0.5 and 3")));
+            return Err(Error::at(Source::Arguments, "stature", Kind::OutOfRange, format!("{stature} m is not a human stature; give metres between 0.5 and 3")));
         }
         let k = stature / self.anthropometry.stature;
         let mut r = self.clone();

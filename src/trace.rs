@@ -9,7 +9,7 @@ use std::io::Write;
 use glam::DVec3;
 
 use crate::clip::{Length, Plan, run};
-use crate::error::{Error, Result};
+use crate::error::{Error, FieldPath, Kind, Result, Source};
 use crate::pose::Skeleton;
 use crate::rig::Rig;
 
@@ -31,7 +31,7 @@ pub fn sites(rig: &Rig, skel: &Skeleton, names: &[String]) -> Result<Vec<Site>> 
         } else if s.eq_ignore_ascii_case("sacrum") {
             Site { name: "sacrum".into(), node: 0 }
         } else {
-            let j = rig.joint_index(s, "--site")?;
+            let j = rig.joint_index(s).map_err(|p| Error::Invalid { input: Source::Arguments, problems: vec![p.under(&FieldPath::from("site"))] })?;
             Site { name: rig.joints[j].name.clone(), node: skel.node_of_joint(j) }
         };
         if !out.iter().any(|o| o.node == site.node) {
@@ -149,7 +149,7 @@ pub fn write_file(path: &std::path::Path, trace: &Trace) -> Result<()> {
             let text = trace.svg();
             crate::io::write_atomic(path, |w| w.write_all(text.as_bytes()).map_err(crate::io::write_error(path)))
         }
-        _ => Err(Error::invalid(path.display().to_string(), "-o", "has an extension trace cannot write; use .svg or .csv")),
+        _ => Err(Error::at(Source::Arguments, "output", Kind::Form, format!("`{}` has an extension trace cannot write; use .svg or .csv", path.display()))),
     }
 }
 

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use spinerig::pose::PoseDoc;
+use spinerig::error::{Error, FieldPath, Problem, Source};
 use spinerig::{Angles, BendResult, BendSpec, Rig, bend};
 
 /// `--rig R`.
@@ -67,7 +68,7 @@ impl SolveArgs {
     pub fn solve(&self, target: Angles) -> Result<(Rig, BendResult)> {
         let rig = self.rig.load()?;
         let current = self.current(&rig)?;
-        let params = self.bend.resolve(&rig, target, "command line", "--")?;
+        let params = self.bend.resolve(&rig, target, Source::Arguments, &FieldPath::root())?;
         let result = bend(&rig, &current, &params)?;
         Ok((rig, result))
     }
@@ -119,5 +120,33 @@ impl TimingArgs {
             (Some(c), None) => Length::Cycles(c),
             (None, None) => Length::Cycles(1),
         }
+    }
+}
+
+/// This command line's wording of an argument the library names (`fps` → `--fps`, `clip` → `CLIP`).
+fn flag(argument: &str) -> String {
+    match argument {
+        "clip" => "CLIP".into(),
+        "output" => "-o".into(),
+        other => format!("--{}", other.replace('_', "-")),
+    }
+}
+
+/// Words a library error about the caller's arguments with this command line's flags
+/// (`command line: `--fps` 0 must be between 1 and 1000 …`); other errors pass unchanged.
+pub fn word_flags(e: anyhow::Error) -> anyhow::Error {
+    match e.downcast::<Error>() {
+        Ok(Error::Invalid { input: Source::Arguments, problems }) => {
+            let problems = problems
+                .into_iter()
+                .map(|p| {
+                    let rest = p.path.as_str().strip_prefix(p.path.head()).unwrap_or("");
+                    Problem { path: FieldPath::from(format!("{}{rest}", flag(p.path.head()))), ..p }
+                })
+                .collect();
+            Error::Invalid { input: Source::File("command line".into()), problems }.into()
+        }
+        Ok(other) => other.into(),
+        Err(e) => e,
     }
 }

@@ -39,12 +39,13 @@ enum Command {
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
-    match cli.command {
+    let done = match cli.command {
         Command::Rig(c) => rig::run(c),
         Command::Bend(c) => bend::run(c),
         Command::Pose(c) => pose::run(c),
         Command::Bake(c) => bake::run(c),
         Command::Trace(c) => trace::run(c),
         Command::Batch(c) => batch::run(c),
-    }
+    };
+    done.map_err(common::word_flags)
 }

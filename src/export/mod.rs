@@ -6,7 +6,7 @@ pub mod usd;
 use std::path::Path;
 
 use crate::asset::Asset;
-use crate::error::{Error, Result};
+use crate::error::{Error, Kind, Result, Source};
 
 /// Output formats.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -26,10 +26,11 @@ impl Format {
             Some("glb") => Ok(Format::Glb),
             Some("gltf") => Ok(Format::Gltf),
             Some("usda") => Ok(Format::Usda),
-            _ => Err(Error::invalid(
-                path.display().to_string(),
-                "-o",
-                "has an extension spinerig cannot write; use .glb, .gltf or .usda",
+            _ => Err(Error::at(
+                Source::Arguments,
+                "output",
+                Kind::Form,
+                format!("`{}` has an extension spinerig cannot write; use .glb, .gltf or .usda", path.display()),
             )),
         }
     }

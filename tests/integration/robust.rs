@@ -38,10 +38,12 @@ proptest! {
     #[test]
     fn solver_survives_arbitrary_finite_inputs(
         t in [prop_oneof![-1e300..1e300f64, -500.0..500.0f64], prop_oneof![-1e300..1e300f64, -500.0..500.0f64], prop_oneof![-1e300..1e300f64, -500.0..500.0f64]],
-        from in 0usize..18, to in 0usize..18, k in any::<prop::sample::Index>(), rho in any::<Option<prop::sample::Index>>(),
-        resistance in 0.0..=1.0f64, zero in any::<bool>(), fr in proptest::collection::vec(0.0..=1.0f64, 54),
+        from in any::<prop::sample::Index>(), to in any::<prop::sample::Index>(), k in any::<prop::sample::Index>(),
+        rho in any::<Option<prop::sample::Index>>(), resistance in 0.0..=1.0f64, zero in any::<bool>(),
+        fr in proptest::collection::vec(0.0..=1.0f64, 3 * Rig::default_rig().len()),
     ) {
         let rig = Rig::default_rig();
+        let (from, to) = (from.index(rig.len()), to.index(rig.len()));
         let current: Vec<Angles> = rig.joints.iter().enumerate().map(|(i, j)| {
             let mut a = Angles::ZERO;
             for d in Dof::ALL {
@@ -170,8 +172,11 @@ proptest! {
     ) {
         let rig = Rig::default_rig();
         let text = String::from_utf8_lossy(&bytes);
-        if let Ok(c) = spinerig::clip::Clip::from_json(&text, "fuzz.json", "fuzz") {
-            let _ = c.plan(&rig, "fuzz.json");
+        // Every failure, parsing or planning, is one line naming the file.
+        let e = spinerig::clip::Clip::from_json(&text, "fuzz.json", "fuzz").and_then(|c| c.plan(&rig, "fuzz.json").map(|_| ()));
+        if let Err(e) = e {
+            let msg = e.to_string();
+            prop_assert!(msg.starts_with("fuzz.json: ") && !msg.contains('\n'), "{}", msg);
         }
         let mut good = spinerig::clip::builtin_text("roll").unwrap().as_bytes().to_vec();
         let i = pos.index(good.len());
@@ -186,7 +191,7 @@ proptest! {
                     }
                 }
             }
-            Err(e) => prop_assert!(e.to_string().contains("mutated.json"), "{}", e),
+            Err(e) => prop_assert!(e.to_string().starts_with("mutated.json: "), "{}", e),
         }
     }
 }
