@@ -23,9 +23,7 @@ fn bend_one(c: &mut Criterion) {
     resisted.initiator = Some(3);
     resisted.resistor = Some(10);
     resisted.resistance = 1.0;
-    group.bench_function("resisted_saturating_18_joints_3_dof", |b| {
-        b.iter(|| bend(&rig, black_box(&rest), black_box(&resisted)).unwrap())
-    });
+    group.bench_function("resisted_saturating_18_joints_3_dof", |b| b.iter(|| bend(&rig, black_box(&rest), black_box(&resisted)).unwrap()));
     group.finish();
 }
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs every test: Rust (unit, property, integration) and the Python/Node verification of written assets.
+# Runs every test: formatting and lints (rustfmt, clippy), Rust (unit, property, integration) and the Python/Node verification of written assets.
 # Set-up is part of it: the pinned venv (bpy, usd-core) and gltf-validator are created on first use
 # (scripts/env.sh) and reused afterwards. Usage: scripts/test.sh
 set -euo pipefail
@@ -10,6 +10,10 @@ out="${SPINERIG_TEST_OUT:-target/verify}"
 rm -rf "$out" && mkdir -p "$out"
 # Tests that write sample assets (tests/integration/gltf.rs: validator_samples) put them here too.
 export SPINERIG_TEST_OUT="$(cd "$out" && pwd)"
+
+echo "== cargo fmt --check, cargo clippy -D warnings"
+cargo fmt --check
+cargo clippy --release --quiet --all-targets -- -D warnings
 
 echo "== cargo test"
 cargo test --release --quiet

@@ -3,7 +3,7 @@
 
 pub use crate::clip::Animation;
 use crate::corrective::{self, Morph};
-use crate::error::{Error, Result};
+use crate::error::{Error, FieldPath, Kind, Problem, Result, Source};
 use crate::pose::Skeleton;
 use crate::rig::{Angles, Rig};
 use crate::torso::{SkinMode, TorsoMesh};
@@ -32,14 +32,16 @@ impl Asset {
     /// (wrong length or a non-finite angle).
     pub fn posed(rig: Rig, pose: &[Angles], mode: SkinMode) -> Result<Asset> {
         if pose.len() != rig.joints.len() {
-            return Err(Error::invalid(
-                "pose",
+            return Err(Error::at(
+                Source::Value("pose"),
                 "joints",
+                Kind::Mismatch,
                 format!("has {} joints but rig `{}` has {}; give one angle triple per joint", pose.len(), rig.name, rig.joints.len()),
             ));
         }
         if let Some(j) = pose.iter().position(|a| !a.is_finite()) {
-            return Err(Error::invalid("pose", format!("joints[{j}] ({})", rig.joints[j].name), "has a non-finite angle"));
+            let at = FieldPath::root().field("joints").index(j).label(&rig.joints[j].name);
+            return Err(Error::at(Source::Value("pose"), at, Kind::NotFinite, "has a non-finite angle"));
         }
         let skeleton = Skeleton::from_rig(&rig);
         let torso = TorsoMesh::build(&rig, &skeleton, mode);
@@ -56,5 +58,118 @@ impl Asset {
     /// The corrective morph weights of key `k` of `anim`, from its joint rotations.
     pub fn animation_morph_weights(&self, anim: &Animation, k: usize) -> Vec<f32> {
         if self.morphs.is_empty() { Vec::new() } else { corrective::weights_of_rotations(&self.rig, anim.frame(k)) }
+    }
+
+    /// Checks everything a writer relies on (both writers call it before writing anything): the skeleton
+    /// fits the rig, the pose and every animation key are finite and sized to the rig, the torso's
+    /// attributes agree in length with valid triangles, skin joints and weights, and the morphs fit the
+    /// torso and the weights the pose gives. `dest` names the output in the error, which lists the
+    /// first problem of each kind.
+    pub fn validate(&self, dest: impl Into<Source>) -> Result<()> {
+        let n = self.skeleton.joint_count;
+        let mut out = Vec::new();
+        if self.rig.joints.len() != n || self.skeleton.len() != n + 2 {
+            let text = format!("has {} nodes for {} rig joints; build it with Skeleton::from_rig", self.skeleton.len(), self.rig.joints.len());
+            out.push(Problem::new("skeleton", Kind::Mismatch, text));
+            return Error::check(dest, out);
+        }
+        if self.pose.len() != n {
+            out.push(Problem::new("pose", Kind::Mismatch, format!("has {} joints but rig `{}` has {n}", self.pose.len(), self.rig.name)));
+        } else if let Some(j) = self.pose.iter().position(|a| !a.is_finite()) {
+            out.push(Problem::new(FieldPath::root().field("pose").index(j), Kind::NotFinite, "has a non-finite angle"));
+        }
+        self.check_torso(&mut out);
+        self.check_morphs(&mut out);
+        for (a, anim) in self.animations.iter().enumerate() {
+            check_animation(&FieldPath::root().field("animations").index(a).label(&anim.name), anim, n, &self.rig.name, &mut out);
+        }
+        Error::check(dest, out)
+    }
+
+    /// The torso: attribute arrays of one length, a triangle list over them, finite positions, non-zero
+    /// normals, non-negative weights with a positive sum on skin joints (`sacrum` and the rig joints).
+    fn check_torso(&self, out: &mut Vec<Problem>) {
+        let t = &self.torso;
+        let at = FieldPath::root().field("torso");
+        let v = t.positions.len();
+        if t.normals.len() != v || t.joints.len() != v || t.weights.len() != v {
+            let text = format!("has {v} positions but {} normals, {} joint sets, {} weight sets", t.normals.len(), t.joints.len(), t.weights.len());
+            return out.push(Problem::new(at, Kind::Mismatch, text));
+        }
+        if (v > 0 && t.indices.is_empty()) || !t.indices.len().is_multiple_of(3) {
+            let text = format!("has {} entries; a triangle list needs a positive multiple of 3", t.indices.len());
+            out.push(Problem::new(at.field("indices"), Kind::Mismatch, text));
+        }
+        if let Some(i) = t.indices.iter().position(|&i| i as usize >= v) {
+            let text = format!("is {} but the mesh has {v} vertices", t.indices[i]);
+            out.push(Problem::new(at.field("indices").index(i), Kind::OutOfRange, text));
+        }
+        if let Some(i) = t.positions.iter().position(|p| !p.is_finite()) {
+            out.push(Problem::new(at.field("positions").index(i), Kind::NotFinite, "is not finite"));
+        }
+        if let Some(i) = t.normals.iter().position(|p| !p.is_finite() || p.length_squared() < 1e-12) {
+            out.push(Problem::new(at.field("normals").index(i), Kind::NotFinite, "is zero or not finite"));
+        }
+        if let Some(i) = t.weights.iter().position(|w| w.iter().any(|x| !x.is_finite() || *x < 0.0) || w.iter().sum::<f32>() <= 1e-6) {
+            out.push(Problem::new(at.field("weights").index(i), Kind::OutOfRange, "must be non-negative with a positive sum"));
+        }
+        let skin = self.skeleton.joint_count + 1;
+        if let Some((i, k)) = t.joints.iter().enumerate().find_map(|(i, js)| js.iter().position(|&j| j as usize >= skin).map(|k| (i, k))) {
+            let text = format!("is {} but the skin has {skin} joints (sacrum and the joint nodes; the head carries none)", t.joints[i][k]);
+            out.push(Problem::new(at.field("joints").index(i).index(k), Kind::OutOfRange, text));
+        }
+    }
+
+    /// The morphs: only with a torso, one per weight the pose gives, each with one finite offset per
+    /// strictly increasing vertex index.
+    fn check_morphs(&self, out: &mut Vec<Problem>) {
+        if self.morphs.is_empty() {
+            return;
+        }
+        let v = self.torso.positions.len();
+        if v == 0 {
+            return out.push(Problem::new("morphs", Kind::Mismatch, "are given for an asset without a torso mesh"));
+        }
+        let weights = self.morph_weights(&self.pose).len();
+        if weights != self.morphs.len() {
+            let text = format!("holds {} morphs but the rig's poses give {weights} weights; build them with corrective::build", self.morphs.len());
+            out.push(Problem::new("morphs", Kind::Mismatch, text));
+        }
+        for (k, mo) in self.morphs.iter().enumerate() {
+            let at = FieldPath::root().field("morphs").index(k).label(&mo.name);
+            if mo.indices.is_empty() || mo.indices.len() != mo.offsets.len() {
+                let text = format!("has {} indices and {} offsets; give one offset per index, at least one", mo.indices.len(), mo.offsets.len());
+                out.push(Problem::new(at.clone(), Kind::Mismatch, text));
+            }
+            if let Some(i) = mo.indices.iter().position(|&i| i as usize >= v) {
+                out.push(Problem::new(at.field("indices").index(i), Kind::OutOfRange, format!("is not one of the torso's {v} vertices")));
+            } else if mo.indices.windows(2).any(|p| p[0] >= p[1]) {
+                out.push(Problem::new(at.field("indices"), Kind::Order, "must increase strictly"));
+            }
+            if let Some(i) = mo.offsets.iter().position(|o| !o.is_finite()) {
+                out.push(Problem::new(at.field("offsets").index(i), Kind::NotFinite, "is not finite"));
+            }
+        }
+    }
+}
+
+/// One animation at `at`: keys, a positive rate, `n` finite unit rotations per key, finite targets.
+fn check_animation(at: &FieldPath, anim: &Animation, n: usize, rig: &str, out: &mut Vec<Problem>) {
+    let f = anim.frames();
+    if f == 0 {
+        return out.push(Problem::new(at.clone(), Kind::Missing, "has no keys"));
+    }
+    if anim.fps == 0 {
+        out.push(Problem::new(at.field("fps"), Kind::OutOfRange, "is 0; give a positive frame rate"));
+    }
+    if anim.joints != n || anim.rotations.len() != f * n {
+        let text = format!("holds {} rotations of {} joints for {f} keys; rig `{rig}` needs {n} joints per key", anim.rotations.len(), anim.joints);
+        return out.push(Problem::new(at.field("rotations"), Kind::Mismatch, text));
+    }
+    if let Some(i) = anim.rotations.iter().position(|q| !q.is_finite() || q.length_squared() < 0.25) {
+        out.push(Problem::new(at.field("rotations").index(i), Kind::NotFinite, "is not a finite unit quaternion"));
+    }
+    if let Some(k) = anim.targets.iter().position(|t| !t.is_finite()) {
+        out.push(Problem::new(at.field("targets").index(k), Kind::NotFinite, "is not finite"));
     }
 }

@@ -275,9 +275,7 @@ impl Manifest {
             None => vec![None],
             Some(Statures::List(v)) => v.iter().map(|&s| Some(s)).collect(),
             Some(Statures::Range { from, to, count }) => {
-                (0..*count)
-                    .map(|i| Some(if *count == 1 { *from } else { from + (to - from) * i as f64 / (*count - 1) as f64 }))
-                    .collect()
+                (0..*count).map(|i| Some(if *count == 1 { *from } else { from + (to - from) * i as f64 / (*count - 1) as f64 })).collect()
             }
         };
         for (i, s) in statures.iter().enumerate() {
@@ -378,7 +376,11 @@ pub fn run_job(job: &Job, settings: &Settings, dir: &Path) -> Result<u64> {
         let label = clip::source_label(c);
         let plan = Clip::resolve(c)?.plan(&rig, &label)?;
         if plans.iter().any(|p: &clip::Plan| p.name == plan.name) {
-            return Err(Error::invalid(label, "name", format!("{} is the name of another clip of this job; every animation in a file needs its own name", crate::show::quoted(&plan.name))));
+            return Err(Error::invalid(
+                label,
+                "name",
+                format!("{} is the name of another clip of this job; every animation in a file needs its own name", crate::show::quoted(&plan.name)),
+            ));
         }
         sizes.push(clip::check_run(&plan, settings.fps, settings.length, &origin)?);
         plans.push(plan);

@@ -193,13 +193,7 @@ pub fn bend(rig: &Rig, current: &[Angles], params: &BendParams) -> Result<BendRe
         }
     }
     let sum = sums(&joints);
-    Ok(BendResult {
-        joints,
-        target: params.target,
-        sum,
-        reached: Reached::from_array(reached),
-        capacity: Angles::from_array(capacity),
-    })
+    Ok(BendResult { joints, target: params.target, sum, reached: Reached::from_array(reached), capacity: Angles::from_array(capacity) })
 }
 
 /// Working arrays of one DOF: limits, rest and the angles being moved (in place), plus weights.
@@ -256,9 +250,7 @@ pub fn bend_dof(s: &mut Scratch, params: &BendParams, target: f64) -> DofOutcome
     let m = target - current;
     let dir = if m >= 0.0 { 1.0 } else { -1.0 };
     let limit = |s: &Scratch, i: usize| if dir > 0.0 { s.hi[i] } else { s.lo[i] };
-    let capacity_of = |s: &Scratch| -> f64 {
-        (0..n).map(|i| if i >= a && i <= b { limit(s, i) } else { s.cur[i] }).sum()
-    };
+    let capacity_of = |s: &Scratch| -> f64 { (0..n).map(|i| if i >= a && i <= b { limit(s, i) } else { s.cur[i] }).sum() };
     if m == 0.0 {
         return DofOutcome { reached: true, capacity: capacity_of(s) };
     }
@@ -630,9 +622,7 @@ mod tests {
         let span = (9usize.max(n - 1 - 9) + 1) as f64;
         let total: f64 = rig.joints.iter().zip(&rest).map(|(j, c)| j.limits.flexion[1] - c.flexion).sum();
         let pg = 2.0 / total;
-        let w: Vec<f64> = (0..n)
-            .map(|i| participation_weight(pg, i, 9, span) * (rig.joints[i].limits.flexion[1] - rest[i].flexion))
-            .collect();
+        let w: Vec<f64> = (0..n).map(|i| participation_weight(pg, i, 9, span) * (rig.joints[i].limits.flexion[1] - rest[i].flexion)).collect();
         let sw: f64 = w.iter().sum();
         for i in 0..n {
             let expect = rest[i].flexion + 2.0 * w[i] / sw;

@@ -253,9 +253,8 @@ pub struct Clip {
 impl Clip {
     /// A built-in clip by name (one of [`BUILTIN_CLIPS`]).
     pub fn builtin(name: &str) -> Result<Clip> {
-        let text = builtin_text(name).ok_or_else(|| {
-            Error::at(Source::Arguments, "clip", Kind::Unknown, format!("`{name}` is not a built-in clip ({})", BUILTIN_CLIPS.join(", ")))
-        })?;
+        let text = builtin_text(name)
+            .ok_or_else(|| Error::at(Source::Arguments, "clip", Kind::Unknown, format!("`{name}` is not a built-in clip ({})", BUILTIN_CLIPS.join(", "))))?;
         Clip::from_json(text, &format!("built-in clip {name}"), name)
     }
 
@@ -272,10 +271,7 @@ impl Clip {
             Source::Arguments,
             "clip",
             Kind::Unknown,
-            format!(
-                "`{spec}` is neither a built-in clip ({}) nor an existing file; give one of those names or a clip file's path",
-                BUILTIN_CLIPS.join(", ")
-            ),
+            format!("`{spec}` is neither a built-in clip ({}) nor an existing file; give one of those names or a clip file's path", BUILTIN_CLIPS.join(", ")),
         ))
     }
 
@@ -348,11 +344,9 @@ impl Clip {
                 Kind::OutOfRange,
                 format!("{} s ends before the last key ({} s); make it at least {}", short(d), short(last), short(last)),
             )),
-            None if last <= 0.0 && !self.keys.is_empty() => out.push(Problem::new(
-                "duration",
-                Kind::Missing,
-                "is missing and the only key is at 0 s, so the clip lasts 0 s; give a `duration` in seconds",
-            )),
+            None if last <= 0.0 && !self.keys.is_empty() => {
+                out.push(Problem::new("duration", Kind::Missing, "is missing and the only key is at 0 s, so the clip lasts 0 s; give a `duration` in seconds"))
+            }
             _ if !self.keys.is_empty() && self.cycle() < MIN_CYCLE => {
                 let field = if self.duration.is_some() { "duration".to_string() } else { format!("keys[{}].time", self.keys.len() - 1) };
                 let text = format!(
@@ -502,7 +496,11 @@ pub fn frame_count(seconds: f64, fps: u32) -> Result<usize> {
         return Err(Error::invalid(
             "run",
             "duration",
-            format!("{} s at {fps} fps gives {} frames, more than the {max} one run may have (limit `frames`); bake shorter pieces", short(seconds), crate::show::count(n)),
+            format!(
+                "{} s at {fps} fps gives {} frames, more than the {max} one run may have (limit `frames`); bake shorter pieces",
+                short(seconds),
+                crate::show::count(n)
+            ),
         ));
     }
     Ok(n as usize)
@@ -581,7 +579,11 @@ pub fn check_run(plan: &Plan, fps: u32, length: Length, origin: &LengthOrigin) -
             Length::Cycles(c) => Error::invalid(
                 origin.source,
                 origin.cycles,
-                format!("{c} × the {} s cycle of clip {} at {fps} fps needs {work}, {tail}; ask for fewer cycles", short(plan.cycle), crate::show::quoted(&plan.name)),
+                format!(
+                    "{c} × the {} s cycle of clip {} at {fps} fps needs {work}, {tail}; ask for fewer cycles",
+                    short(plan.cycle),
+                    crate::show::quoted(&plan.name)
+                ),
             ),
             Length::Duration(s) => Error::invalid(
                 origin.source,
@@ -602,7 +604,10 @@ pub fn check_total(sizes: &[RunSize], source: &str) -> Result<()> {
         return Err(Error::invalid(
             source,
             "clips",
-            format!("{} clips together need {total} frames and key events, more than the {max} one run may have (limit `frames`); bake them in separate runs", sizes.len()),
+            format!(
+                "{} clips together need {total} frames and key events, more than the {max} one run may have (limit `frames`); bake them in separate runs",
+                sizes.len()
+            ),
         ));
     }
     Ok(())
@@ -766,13 +771,7 @@ pub fn bake(rig: &Rig, clip: &Clip, fps: u32, length: Length, progress: &mut dyn
 pub fn bake_plan(rig: &Rig, plan: &Plan, fps: u32, length: Length, progress: &mut dyn FnMut(usize, usize)) -> Result<Animation> {
     let n = rig.joints.len();
     let count = check_run(plan, fps, length, &LengthOrigin::PLAIN)?.frames;
-    let mut anim = Animation {
-        name: plan.name.clone(),
-        fps,
-        targets: Vec::with_capacity(count),
-        rotations: Vec::with_capacity(count * n),
-        joints: n,
-    };
+    let mut anim = Animation { name: plan.name.clone(), fps, targets: Vec::with_capacity(count), rotations: Vec::with_capacity(count * n), joints: n };
     run(rig, plan, fps, length, |fr| {
         let base = anim.rotations.len();
         for (j, a) in fr.pose.iter().enumerate() {
@@ -842,7 +841,10 @@ mod tests {
     #[test]
     fn key_goals_are_reached_exactly_at_key_times_and_first_frame_is_rest() {
         let r = rig();
-        let c = clip(r#"{"keys":[{"time":0.5,"moves":[{"offset":{"flexion":20}}]},{"time":1.25,"moves":[{"from":"C7_T1","to":"T8_T9","offset":{"lateral":-10}}]}]}"#).unwrap();
+        let c = clip(
+            r#"{"keys":[{"time":0.5,"moves":[{"offset":{"flexion":20}}]},{"time":1.25,"moves":[{"from":"C7_T1","to":"T8_T9","offset":{"lateral":-10}}]}]}"#,
+        )
+        .unwrap();
         let plan = c.plan(&r, "t").unwrap();
         let rest = r.rest_sums();
         // 7 fps: neither 0.5 s nor 1.25 s is a frame time, so keys are reached in sub-steps.
@@ -869,9 +871,11 @@ mod tests {
     fn frames_are_solved_incrementally_so_zero_interp_no_is_path_dependent() {
         // Down with the initiator at the top, up with it at the bottom: back at the same sum, a different pose.
         let r = rig();
-        let c = clip(r#"{"keys":[
+        let c = clip(
+            r#"{"keys":[
             {"time":1,"moves":[{"initiator":"C7_T1","zero_interp":"no","offset":{"flexion":60}}]},
-            {"time":2,"moves":[{"initiator":"L5_S1","zero_interp":false,"offset":{"flexion":0}}]}]}"#)
+            {"time":2,"moves":[{"initiator":"L5_S1","zero_interp":false,"offset":{"flexion":0}}]}]}"#,
+        )
         .unwrap();
         let a = bake(&r, &c, 30, Length::Cycles(1), &mut |_, _| {}).unwrap();
         let end: Vec<Angles> = a.frame(a.frames() - 1).iter().map(|q| rotation_angles(q.as_dquat())).collect();
@@ -914,7 +918,10 @@ mod tests {
             (r#"{"fps":0,"keys":[{"time":1,"moves":[{"offset":{"flexion":1}}]}]}"#, "`fps`"),
             (r#"{"fps":-30,"keys":[{"time":1,"moves":[{"offset":{"flexion":1}}]}]}"#, "`fps`"),
             (r#"{"keys":[{"time":1,"moves":[{"from":"X9_Y9","offset":{"flexion":1}}]}]}"#, "keys[0].moves[0].from"),
-            (r#"{"keys":[{"time":1,"moves":[{"initiator":"T1_T2","offset":{"flexion":1}}]},{"time":2,"moves":[{"to":"T4_T5","resistor":"L5_S1","offset":{"flexion":1}}]}]}"#, "keys[1].moves[0].resistor"),
+            (
+                r#"{"keys":[{"time":1,"moves":[{"initiator":"T1_T2","offset":{"flexion":1}}]},{"time":2,"moves":[{"to":"T4_T5","resistor":"L5_S1","offset":{"flexion":1}}]}]}"#,
+                "keys[1].moves[0].resistor",
+            ),
             (r#"{"keys":[{"time":1,"moves":[{"offset":{"flexion":"x"}}]}]}"#, "`keys[0].moves[0].offset.flexion`"),
             (r#"{"keys":[{"time":1,"moves":[{"offset":{"flexion":1e999}}]}]}"#, "keys[0].moves[0].offset.flexion"),
             (r#"{"keys":[{"time":1,"moves":[{"offset":{"flexion":1},"speed":2}]}]}"#, "keys[0].moves[0]"),

@@ -65,9 +65,7 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     for (j, joint) in rig.joints.iter().enumerate() {
         let upper = skel.node_of_joint(j) as u16;
         let lower = skel.parents[upper as usize].expect("joint nodes have parents") as u16;
-        let weight_of = |i: usize, node: u16| -> f32 {
-            (0..4).filter(|&k| mesh.joints[i][k] == node).map(|k| mesh.weights[i][k]).sum()
-        };
+        let weight_of = |i: usize, node: u16| -> f32 { (0..4).filter(|&k| mesh.joints[i][k] == node).map(|k| mesh.weights[i][k]).sum() };
         // Nodes at and above `upper` (parents come before children) turn with the joint.
         let moved = |node: u16| node >= upper;
         let mut indices = Vec::new();
@@ -199,10 +197,13 @@ fn ring_centres(positions: &[Vec3]) -> Vec<Vec3> {
         e.0 += *p;
         e.1 += 1.0;
     }
-    positions.iter().map(|p| {
-        let (s, c) = sums[&key(p)];
-        s / c
-    }).collect()
+    positions
+        .iter()
+        .map(|p| {
+            let (s, c) = sums[&key(p)];
+            s / c
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -229,7 +230,15 @@ mod tests {
         let mut poses: Vec<(String, Vec<Angles>)> = Vec::new();
         for (what, lim) in [("min", 0usize), ("max", 1)] {
             for d in crate::rig::Dof::ALL {
-                let p = rig.joints.iter().map(|j| { let mut a = j.rest; a[d] = j.limits.get(d)[lim]; a }).collect();
+                let p = rig
+                    .joints
+                    .iter()
+                    .map(|j| {
+                        let mut a = j.rest;
+                        a[d] = j.limits.get(d)[lim];
+                        a
+                    })
+                    .collect();
                 poses.push((format!("every {} at {what}", d.name()), p));
             }
             poses.push((format!("everything at {what}"), rig.joints.iter().map(|j| if lim == 0 { j.limits.min() } else { j.limits.max() }).collect()));

@@ -312,11 +312,7 @@ mod tests {
         let got: Vec<(&str, Kind)> = e.problems().iter().map(|p| (p.path.as_str(), p.kind)).collect();
         assert_eq!(
             got,
-            [
-                ("keys[0].moves[0].from", Kind::Unknown),
-                ("keys[0].moves[1].offset.axial", Kind::Unreachable),
-                ("keys[1].moves[0].resistance", Kind::OutOfRange),
-            ]
+            [("keys[0].moves[0].from", Kind::Unknown), ("keys[0].moves[1].offset.axial", Kind::Unreachable), ("keys[1].moves[0].resistance", Kind::OutOfRange),]
         );
     }
 

@@ -28,9 +28,7 @@ where
         use std::os::unix::fs::PermissionsExt;
         builder.permissions(std::fs::Permissions::from_mode(0o666));
     }
-    let tmp = builder
-        .tempfile_in(dir)
-        .map_err(io("creating a temporary file beside it"))?;
+    let tmp = builder.tempfile_in(dir).map_err(io("creating a temporary file beside it"))?;
     {
         let mut w = BufWriter::with_capacity(1 << 20, tmp.as_file());
         fill(&mut w)?;
@@ -50,7 +48,11 @@ pub fn read_text(path: &Path) -> Result<String> {
     let io = |error| Error::Io { path: path.into(), action: "reading", error };
     let limit = crate::limits::get().file_bytes;
     let too_big = |n: String| {
-        Error::invalid(&file, "(file)", format!("is {n} bytes, more than the {limit} bytes an input file may have (limit `file_bytes`); split it or check that it is the right file"))
+        Error::invalid(
+            &file,
+            "(file)",
+            format!("is {n} bytes, more than the {limit} bytes an input file may have (limit `file_bytes`); split it or check that it is the right file"),
+        )
     };
     let meta = std::fs::metadata(path).map_err(io)?;
     if !meta.is_file() {
@@ -75,7 +77,11 @@ pub fn read_text(path: &Path) -> Result<String> {
     if let Some(offset) = text.find('\0') {
         let line = text[..offset].matches('\n').count() + 1;
         let column = offset - text[..offset].rfind('\n').map_or(0, |i| i + 1) + 1;
-        return Err(Error::invalid(&file, "(file)", format!("has a NUL byte at offset {offset} (line {line}, column {column}); JSON text has none, so the file is damaged or not JSON")));
+        return Err(Error::invalid(
+            &file,
+            "(file)",
+            format!("has a NUL byte at offset {offset} (line {line}, column {column}); JSON text has none, so the file is damaged or not JSON"),
+        ));
     }
     Ok(text)
 }

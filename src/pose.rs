@@ -199,12 +199,7 @@ pub struct PoseDoc {
 impl PoseDoc {
     /// The document of a bend result.
     pub fn from_bend(rig: &Rig, r: &BendResult) -> PoseDoc {
-        PoseDoc {
-            target: Some(r.target),
-            sum: Some(r.sum),
-            reached: Some(r.reached),
-            joints: name_angles(rig, &r.joints),
-        }
+        PoseDoc { target: Some(r.target), sum: Some(r.sum), reached: Some(r.reached), joints: name_angles(rig, &r.joints) }
     }
 
     /// Parses a pose document and returns its angles in rig order; every rig joint must appear once.
@@ -246,16 +241,14 @@ impl PoseDoc {
         }
         out.iter()
             .enumerate()
-            .map(|(i, a)| a.ok_or_else(|| Error::invalid(file, "joints", format!("lacks joint `{}` of rig `{}`; list every joint", rig.joints[i].name, rig.name))))
+            .map(|(i, a)| {
+                a.ok_or_else(|| Error::invalid(file, "joints", format!("lacks joint `{}` of rig `{}`; list every joint", rig.joints[i].name, rig.name)))
+            })
             .collect()
     }
 }
 
 /// Pairs angles (rig order) with the rig's joint names.
 pub fn name_angles(rig: &Rig, angles: &[Angles]) -> Vec<NamedAngles> {
-    rig.joints
-        .iter()
-        .zip(angles)
-        .map(|(j, a)| NamedAngles { name: j.name.clone(), flexion: a.flexion, axial: a.axial, lateral: a.lateral })
-        .collect()
+    rig.joints.iter().zip(angles).map(|(j, a)| NamedAngles { name: j.name.clone(), flexion: a.flexion, axial: a.axial, lateral: a.lateral }).collect()
 }

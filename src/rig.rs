@@ -350,9 +350,8 @@ impl Rig {
 
     /// A built-in rig by name (one of [`BUILTIN_RIGS`]).
     pub fn builtin(name: &str) -> Result<Rig> {
-        let text = builtin_text(name).ok_or_else(|| {
-            Error::at(Source::Arguments, "rig", Kind::Unknown, format!("`{name}` is not a built-in rig ({})", BUILTIN_RIGS.join(", ")))
-        })?;
+        let text = builtin_text(name)
+            .ok_or_else(|| Error::at(Source::Arguments, "rig", Kind::Unknown, format!("`{name}` is not a built-in rig ({})", BUILTIN_RIGS.join(", "))))?;
         Rig::from_json(text, &format!("built-in rig {name}"))
     }
 
@@ -369,10 +368,7 @@ impl Rig {
             Source::Arguments,
             "rig",
             Kind::Unknown,
-            format!(
-                "`{spec}` is neither a built-in rig ({}) nor an existing file; give one of those names or a rig file's path",
-                BUILTIN_RIGS.join(", ")
-            ),
+            format!("`{spec}` is neither a built-in rig ({}) nor an existing file; give one of those names or a rig file's path", BUILTIN_RIGS.join(", ")),
         ))
     }
 
@@ -403,7 +399,8 @@ impl Rig {
         let n = self.joints.len();
         let max = crate::limits::get().joints;
         if n > max {
-            let text = format!("has {n} joints, more than the {max} a rig may have (limit `joints`: one joint between each pair of vertebrae C0 … S5, top to bottom)");
+            let text =
+                format!("has {n} joints, more than the {max} a rig may have (limit `joints`: one joint between each pair of vertebrae C0 … S5, top to bottom)");
             out.push(Problem::new("joints", Kind::OutOfRange, text));
         } else if n < 2 {
             out.push(Problem::new("joints", Kind::Missing, format!("has {n} joint(s); a spine needs at least 2")));
@@ -445,7 +442,8 @@ impl Rig {
             let parts: Vec<&str> = j.name.split('_').collect();
             let levels: Vec<Option<usize>> = parts.iter().map(|p| vertebra_level(p)).collect();
             let (Some(up), Some(low)) = (levels.first().copied().flatten(), levels.get(1).copied().flatten()) else {
-                let text = format!("{} is not of the form X_Y with vertebra labels such as `T12_L1` (C0–C7, T1–T12, L1–L6, S1–S5)", crate::show::quoted(&j.name));
+                let text =
+                    format!("{} is not of the form X_Y with vertebra labels such as `T12_L1` (C0–C7, T1–T12, L1–L6, S1–S5)", crate::show::quoted(&j.name));
                 out.push(Problem::new(at, Kind::Form, text));
                 continue;
             };
@@ -500,17 +498,22 @@ impl Rig {
         }
         let a = j.flexion_axis;
         if !(a.height.is_finite() && (0.0..=1.0).contains(&a.height)) {
-            out.push(Problem::new(at.field("flexion_axis").field("height"), Kind::OutOfRange, format!("{} must be a fraction of the disk height in [0, 1]", a.height)));
+            out.push(Problem::new(
+                at.field("flexion_axis").field("height"),
+                Kind::OutOfRange,
+                format!("{} must be a fraction of the disk height in [0, 1]", a.height),
+            ));
         }
         if !(a.depth.is_finite() && (-0.5..=0.5).contains(&a.depth)) {
-            out.push(Problem::new(at.field("flexion_axis").field("depth"), Kind::OutOfRange, format!("{} must be a fraction of the body depth in [-0.5, 0.5]", a.depth)));
+            out.push(Problem::new(
+                at.field("flexion_axis").field("depth"),
+                Kind::OutOfRange,
+                format!("{} must be a fraction of the body depth in [-0.5, 0.5]", a.depth),
+            ));
         }
-        for (f, key) in [
-            ("limits", &j.source.limits),
-            ("rest", &j.source.rest),
-            ("disk_height", &j.source.disk_height),
-            ("flexion_axis", &j.source.flexion_axis),
-        ] {
+        for (f, key) in
+            [("limits", &j.source.limits), ("rest", &j.source.rest), ("disk_height", &j.source.disk_height), ("flexion_axis", &j.source.flexion_axis)]
+        {
             if !self.sources.contains_key(key) {
                 out.push(Problem::new(
                     at.field("source").field(f),
@@ -597,7 +600,12 @@ impl Rig {
     /// multiplied by `stature / self.anthropometry.stature`; angles unchanged.
     pub fn scaled_to_stature(&self, stature: f64, name: &str) -> Result<Rig> {
         if !(stature.is_finite() && stature > 0.5 && stature < 3.0) {
-            return Err(Error::at(Source::Arguments, "stature", Kind::OutOfRange, format!("{stature} m is not a human stature; give metres between 0.5 and 3")));
+            return Err(Error::at(
+                Source::Arguments,
+                "stature",
+                Kind::OutOfRange,
+                format!("{stature} m is not a human stature; give metres between 0.5 and 3"),
+            ));
         }
         let k = stature / self.anthropometry.stature;
         let mut r = self.clone();

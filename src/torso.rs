@@ -325,9 +325,7 @@ impl Body {
             ys[j] = ys[j].max(ys[j + 1] + 1e-4);
         }
         let vlevel = |v: usize| vertebra_level(&rig.vertebrae[v].name).unwrap_or(8.0 + v as f64);
-        let mut levels: Vec<(f64, f64)> = (0..n)
-            .map(|j| (ys[j], if j + 1 < n { vlevel(j) - 0.5 } else { vlevel(n - 2) + 0.5 }))
-            .collect();
+        let mut levels: Vec<(f64, f64)> = (0..n).map(|j| (ys[j], if j + 1 < n { vlevel(j) - 0.5 } else { vlevel(n - 2) + 0.5 })).collect();
         levels.reverse();
         // Spinal line: the vertebral-body centres, extended to the lowest and the top joint.
         let centre = |v: usize| {
@@ -528,10 +526,8 @@ impl Tube {
     pub fn rigid_node(&self) -> Option<usize> {
         let first = self.ring_influences.first()?.first()?.0;
         let rigid = |i: &Influences| i.len() == 1 && i[0].0 == first;
-        (self.ring_influences.iter().all(rigid)
-            && self.bottom_pole.iter().all(|(_, i)| rigid(i))
-            && self.top_pole.iter().all(|(_, i)| rigid(i)))
-        .then_some(first)
+        (self.ring_influences.iter().all(rigid) && self.bottom_pole.iter().all(|(_, i)| rigid(i)) && self.top_pole.iter().all(|(_, i)| rigid(i)))
+            .then_some(first)
     }
 
     /// Lowest and highest ring heights (open ends or poles), metres.
@@ -663,10 +659,8 @@ pub fn tubes(rig: &Rig, skel: &Skeleton, opts: &TorsoOptions) -> Vec<Tube> {
                 if e <= 0.0 {
                     return vec![];
                 }
-                let mut rings: Vec<Band> = BAND_PROFILE
-                    .iter()
-                    .map(|&(u, k)| (if up { y0 + u * e } else { y0 - u * e }, 1.0 - k * (1.0 - s_end), Some(y0)))
-                    .collect();
+                let mut rings: Vec<Band> =
+                    BAND_PROFILE.iter().map(|&(u, k)| (if up { y0 + u * e } else { y0 - u * e }, 1.0 - k * (1.0 - s_end), Some(y0))).collect();
                 if !up {
                     rings.reverse();
                 }
@@ -983,9 +977,7 @@ mod tests {
     #[test]
     fn clearance_of_an_open_and_a_capped_tube() {
         // A square tube of half-width 1 from y = 0 to y = 2, open at both ends.
-        let ring = |y: f64| -> Vec<DVec3> {
-            [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)].iter().map(|&(x, z)| DVec3::new(x, y, z)).collect()
-        };
+        let ring = |y: f64| -> Vec<DVec3> { [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)].iter().map(|&(x, z)| DVec3::new(x, y, z)).collect() };
         let tube = Tube { rings: vec![ring(0.0), ring(2.0)], ring_influences: vec![vec![(0, 1.0)]; 2], bottom_pole: None, top_pole: None };
         assert!((tube.clearance(DVec3::new(0.0, 1.0, 0.0)) - 1.0).abs() < 1e-12, "centre: 1 from the sides");
         assert!((tube.clearance(DVec3::new(0.0, 1.9, 0.0)) - 0.1).abs() < 1e-12, "near the open top: 0.1 from its lid");

@@ -354,17 +354,13 @@ pub fn self_crossings(path: &[[f64; 2]]) -> Vec<Crossing> {
 /// Signed area of a closed polygon (the last point joins the first), counter-clockwise positive.
 pub fn signed_area(ring: &[[f64; 2]]) -> f64 {
     let n = ring.len();
-    (0..n).map(|k| {
-        let (a, b) = (ring[k], ring[(k + 1) % n]);
-        a[0] * b[1] - b[0] * a[1]
-    })
-    .sum::<f64>()
+    (0..n)
+        .map(|k| {
+            let (a, b) = (ring[k], ring[(k + 1) % n]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum::<f64>()
         / 2.0
-}
-
-/// The side view (z, y) of a path.
-pub fn side_view(path: &[DVec3]) -> Vec<[f64; 2]> {
-    path.iter().map(|p| [p.z, p.y]).collect()
 }
 
 #[cfg(test)]
@@ -399,11 +395,12 @@ mod tests {
         let mut lp: Vec<[f64; 2]> = (0..=50).map(|k| [k as f64 * 0.01, 0.0]).collect();
         lp.extend((0..=50).rev().map(|k| [k as f64 * 0.01, 0.05]));
         assert!(self_crossings(&lp).is_empty());
-        let ellipse: Vec<[f64; 2]> = (0..100).map(|k| {
-            let t = k as f64 / 100.0 * std::f64::consts::TAU;
-            [2.0 * t.cos(), t.sin()]
-        })
-        .collect();
+        let ellipse: Vec<[f64; 2]> = (0..100)
+            .map(|k| {
+                let t = k as f64 / 100.0 * std::f64::consts::TAU;
+                [2.0 * t.cos(), t.sin()]
+            })
+            .collect();
         assert!(self_crossings(&ellipse).is_empty());
         // An X crosses.
         assert_eq!(self_crossings(&[[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]]).len(), 1);

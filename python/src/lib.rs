@@ -391,7 +391,10 @@ fn corrective_weights<'py>(py: Python<'py>, joints: &Bound<'py, PyAny>, rig: Opt
 fn pose_mapping<'py>(py: Python<'py>, angles: Vec<[f64; 3]>, rig: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyAny>> {
     let rig = rig_or_default(rig)?;
     if angles.len() != rig.joints.len() {
-        return Err(invalid("angles", format!("has {} triples but rig `{}` has {} joints; give one (F, A, L) per joint", angles.len(), rig.name, rig.joints.len())));
+        return Err(invalid(
+            "angles",
+            format!("has {} triples but rig `{}` has {} joints; give one (F, A, L) per joint", angles.len(), rig.name, rig.joints.len()),
+        ));
     }
     let a: Vec<Angles> = angles.into_iter().map(Angles::from_array).collect();
     let v = serde_json::json!({ "joints": name_angles(&rig, &a) });

@@ -90,11 +90,7 @@ pub fn run(c: BakeCli) -> Result<()> {
     for (plan, fps) in &plans {
         let bar = ProgressBar::hidden();
         if show {
-            bar.set_style(
-                ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} frames, {eta} left")
-                    .expect("valid template")
-                    .progress_chars("=> "),
-            );
+            bar.set_style(ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} frames, {eta} left").expect("valid template").progress_chars("=> "));
             bar.set_message(plan.name.clone());
         }
         let started = std::time::Instant::now();

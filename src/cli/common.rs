@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use spinerig::pose::PoseDoc;
 use spinerig::error::{Error, FieldPath, Problem, Source};
+use spinerig::pose::PoseDoc;
 use spinerig::{Angles, BendResult, BendSpec, Rig, bend};
 
 /// `--rig R`.

@@ -22,7 +22,8 @@ use json::validation::USize64;
 use serde_json::{Value, json};
 
 use crate::asset::{Animation, Asset};
-use crate::error::{Error, Result};
+use crate::error::{Error, Kind, Result, Source};
+use crate::io::write_error;
 use crate::pose::sums;
 
 /// `asset.generator` of every written file: `"spinerig <version>"`.
@@ -103,10 +104,6 @@ fn pad4(n: u64) -> u64 {
     n.div_ceil(4) * 4
 }
 
-fn invalid(field: impl Into<String>, problem: impl Into<String>) -> Error {
-    Error::invalid("glTF writer", field, problem)
-}
-
 /// Adds a LINEAR sampler `input → output` and a channel driving `path` of `node` with it.
 fn linear_channel(
     samplers: &mut Vec<json::animation::Sampler>,
@@ -116,13 +113,10 @@ fn linear_channel(
     node: json::Index<json::Node>,
     path: json::animation::Property,
 ) {
-    let sampler = json::Index::push(samplers, json::animation::Sampler {
-        input,
-        output,
-        interpolation: Valid(json::animation::Interpolation::Linear),
-        extensions: None,
-        extras: None,
-    });
+    let sampler = json::Index::push(
+        samplers,
+        json::animation::Sampler { input, output, interpolation: Valid(json::animation::Interpolation::Linear), extensions: None, extras: None },
+    );
     channels.push(json::animation::Channel {
         sampler,
         target: json::animation::Target { node, path: Valid(path), extensions: None, extras: None },
@@ -161,103 +155,13 @@ fn skin_joints(asset: &Asset) -> usize {
     asset.skeleton.joint_count + 1
 }
 
-/// Checks everything the writer relies on, naming the first problem.
-fn check(asset: &Asset) -> Result<()> {
-    let skel = &asset.skeleton;
-    let n = skel.joint_count;
-    if asset.rig.joints.len() != n || skel.len() != n + 2 {
-        return Err(invalid("skeleton", format!("has {} joints but rig `{}` has {}", n, asset.rig.name, asset.rig.joints.len())));
-    }
-    if asset.pose.len() != n {
-        return Err(invalid("pose", format!("has {} joints but rig `{}` has {n}", asset.pose.len(), asset.rig.name)));
-    }
-    if let Some(j) = asset.pose.iter().position(|a| !a.is_finite()) {
-        return Err(invalid(format!("pose[{j}]"), "has a non-finite angle"));
-    }
-    let t = &asset.torso;
-    let v = t.positions.len();
-    if t.normals.len() != v || t.joints.len() != v || t.weights.len() != v {
-        return Err(invalid("torso", "has attribute arrays of different lengths (positions, normals, joints, weights)"));
-    }
-    if v > 0 {
-        if t.indices.is_empty() || !t.indices.len().is_multiple_of(3) {
-            return Err(invalid("torso.indices", format!("has {} entries; a triangle list needs a positive multiple of 3", t.indices.len())));
-        }
-        if let Some(i) = t.indices.iter().position(|&i| i as usize >= v) {
-            return Err(invalid(format!("torso.indices[{i}]"), format!("is {} but the mesh has {v} vertices", t.indices[i])));
-        }
-        let sj = skin_joints(asset);
-        for i in 0..v {
-            if !t.positions[i].is_finite() {
-                return Err(invalid(format!("torso.positions[{i}]"), "is not finite"));
-            }
-            if !t.normals[i].is_finite() || t.normals[i].length_squared() < 1e-12 {
-                return Err(invalid(format!("torso.normals[{i}]"), "is zero or not finite"));
-            }
-            let w = t.weights[i];
-            if w.iter().any(|x| !x.is_finite() || *x < 0.0) || w.iter().sum::<f32>() <= 1e-6 {
-                return Err(invalid(format!("torso.weights[{i}]"), "must be non-negative with a positive sum"));
-            }
-            if let Some(k) = (0..4).find(|&k| w[k] > 0.0 && t.joints[i][k] as usize >= sj) {
-                return Err(invalid(format!("torso.joints[{i}][{k}]"), format!("is {} but the skin has {sj} joints (sacrum and the joint nodes)", t.joints[i][k])));
-            }
-        }
-    }
-    if !asset.morphs.is_empty() {
-        if v == 0 {
-            return Err(invalid("morphs", "are given but the torso has no vertices"));
-        }
-        let w = asset.morph_weights(&asset.pose).len();
-        if w != asset.morphs.len() {
-            return Err(invalid("morphs", format!("has {} targets but the pose gives {w} weights (two per rig joint)", asset.morphs.len())));
-        }
-        for (m, morph) in asset.morphs.iter().enumerate() {
-            let field = format!("morphs[{m}] ({})", morph.name);
-            if morph.indices.is_empty() || morph.indices.len() != morph.offsets.len() {
-                return Err(invalid(field, format!("has {} indices and {} offsets; give the same positive number", morph.indices.len(), morph.offsets.len())));
-            }
-            if morph.indices.windows(2).any(|p| p[0] >= p[1]) || *morph.indices.last().expect("non-empty") as usize >= v {
-                return Err(invalid(field + ".indices", format!("must increase strictly and stay below the torso's {v} vertices")));
-            }
-            if let Some(i) = morph.offsets.iter().position(|o| !o.is_finite()) {
-                return Err(invalid(format!("{field}.offsets[{i}]"), "is not finite"));
-            }
-        }
-    }
-    for (a, anim) in asset.animations.iter().enumerate() {
-        let f = anim.frames();
-        if f == 0 {
-            return Err(invalid(format!("animations[{a}] ({})", anim.name), "has no keys"));
-        }
-        if anim.fps == 0 {
-            return Err(invalid(format!("animations[{a}] ({}).fps", anim.name), "is 0; give a positive frame rate"));
-        }
-        if anim.joints != n || anim.rotations.len() != f * n {
-            return Err(invalid(
-                format!("animations[{a}] ({})", anim.name),
-                format!("holds {} rotations of {} joints for {f} keys; rig `{}` needs {} joints per key", anim.rotations.len(), anim.joints, asset.rig.name, n),
-            ));
-        }
-        if let Some(i) = anim.rotations.iter().position(|q| !q.is_finite() || q.length_squared() < 0.25) {
-            return Err(invalid(format!("animations[{a}] ({}).rotations[{i}]", anim.name), "is not a finite unit quaternion"));
-        }
-        if let Some(k) = anim.targets.iter().position(|t| !t.is_finite()) {
-            return Err(invalid(format!("animations[{a}] ({}).targets[{k}]", anim.name), "is not finite"));
-        }
-    }
-    Ok(())
-}
-
 /// Builds the glTF document and the buffer layout for `asset` (nothing is written).
 pub fn plan(asset: &Asset) -> Result<Plan> {
-    check(asset)?;
+    asset.validate(Source::Value("asset"))?;
     let rig = &asset.rig;
     let skel = &asset.skeleton;
     let n = skel.joint_count;
-    let mut root = json::Root {
-        asset: json::Asset { generator: Some(GENERATOR.into()), version: "2.0".into(), ..Default::default() },
-        ..Default::default()
-    };
+    let mut root = json::Root { asset: json::Asset { generator: Some(GENERATOR.into()), version: "2.0".into(), ..Default::default() }, ..Default::default() };
     let buffer = root.push(json::Buffer { byte_length: USize64(0), name: None, uri: None, extensions: None, extras: None });
     let mut layout = Layout { sections: Vec::new(), total: 0 };
 
@@ -453,16 +357,11 @@ pub fn plan(asset: &Asset) -> Result<Plan> {
             let len = (f * m) as u64 * 4;
             let w_off = layout.push(Section::MorphWeights(a), len);
             let w_view = view(&mut root, buffer, w_off, len, None, &format!("{} morph weights", anim.name));
-            let output = root.push(accessor(w_view, f * m, json::accessor::ComponentType::F32, json::accessor::Type::Scalar, &format!("{} morph weights", anim.name)));
+            let output =
+                root.push(accessor(w_view, f * m, json::accessor::ComponentType::F32, json::accessor::Type::Scalar, &format!("{} morph weights", anim.name)));
             linear_channel(&mut samplers, &mut channels, input, output, node, json::animation::Property::MorphTargetWeights);
         }
-        root.push(json::Animation {
-            name: Some(anim.name.clone()),
-            channels,
-            samplers,
-            extensions: None,
-            extras: animation_extras(anim),
-        });
+        root.push(json::Animation { name: Some(anim.name.clone()), channels, samplers, extensions: None, extras: animation_extras(anim) });
     }
 
     root.buffers[0].byte_length = USize64(layout.total);
@@ -489,7 +388,14 @@ fn key_time(k: usize, fps: u32) -> f32 {
     (k as f64 / fps as f64) as f32
 }
 
-fn view(root: &mut json::Root, buffer: json::Index<json::Buffer>, offset: u64, len: u64, target: Option<json::buffer::Target>, name: &str) -> json::Index<json::buffer::View> {
+fn view(
+    root: &mut json::Root,
+    buffer: json::Index<json::Buffer>,
+    offset: u64,
+    len: u64,
+    target: Option<json::buffer::Target>,
+    name: &str,
+) -> json::Index<json::buffer::View> {
     root.push(json::buffer::View {
         buffer,
         byte_length: USize64(len),
@@ -502,13 +408,7 @@ fn view(root: &mut json::Root, buffer: json::Index<json::Buffer>, offset: u64, l
     })
 }
 
-fn accessor(
-    view: json::Index<json::buffer::View>,
-    count: usize,
-    ct: json::accessor::ComponentType,
-    ty: json::accessor::Type,
-    name: &str,
-) -> json::Accessor {
+fn accessor(view: json::Index<json::buffer::View>, count: usize, ct: json::accessor::ComponentType, ty: json::accessor::Type, name: &str) -> json::Accessor {
     json::Accessor {
         buffer_view: Some(view),
         byte_offset: None,
@@ -671,17 +571,18 @@ fn write_channel(w: &mut impl Write, anim: &Animation, j: usize) -> io::Result<(
     w.write_all(&buf)
 }
 
-fn io_err(path: &Path) -> impl Fn(io::Error) -> Error + '_ {
-    move |error| Error::Io { path: path.into(), action: "writing", error }
-}
-
 fn glb_to(w: impl Write, asset: &Asset, path: &Path) -> Result<()> {
     let plan = plan(asset)?;
     let json = json_bytes(&plan.root);
     let bin = plan.bin_len();
     let total = 12 + 8 + json.len() as u64 + if bin > 0 { 8 + bin } else { 0 };
     let total = u32::try_from(total).map_err(|_| {
-        invalid("output", format!("would be {total} bytes, over the 4 GiB a .glb can hold; write .gltf (+ .bin) or fewer/shorter clips"))
+        Error::at(
+            path.display().to_string(),
+            "size",
+            Kind::OutOfRange,
+            format!("would be {total} bytes, over the 4 GiB a .glb can hold; write .gltf (+ .bin) or fewer/shorter clips"),
+        )
     })?;
     let mut w = BufWriter::with_capacity(1 << 16, w);
     let mut go = || -> io::Result<()> {
@@ -696,7 +597,7 @@ fn glb_to(w: impl Write, asset: &Asset, path: &Path) -> Result<()> {
         }
         w.flush()
     };
-    go().map_err(io_err(path))
+    go().map_err(write_error(path))
 }
 
 fn gltf_to(json_w: impl Write, bin_w: impl Write, bin_uri: &str, asset: &Asset, mut plan: Plan, json_path: &Path, bin_path: &Path) -> Result<()> {
@@ -705,11 +606,11 @@ fn gltf_to(json_w: impl Write, bin_w: impl Write, bin_uri: &str, asset: &Asset, 
     }
     if plan.bin_len() > 0 {
         let mut w = BufWriter::with_capacity(1 << 16, bin_w);
-        write_bin(&mut w, asset, &plan).and_then(|_| w.flush()).map_err(io_err(bin_path))?;
+        write_bin(&mut w, asset, &plan).and_then(|_| w.flush()).map_err(write_error(bin_path))?;
     }
     let mut w = BufWriter::new(json_w);
-    json::serialize::to_writer_pretty(&mut w, &plan.root).map_err(|e| io_err(json_path)(e.into()))?;
-    w.write_all(b"\n").and_then(|_| w.flush()).map_err(io_err(json_path))
+    json::serialize::to_writer_pretty(&mut w, &plan.root).map_err(|e| write_error(json_path)(e.into()))?;
+    w.write_all(b"\n").and_then(|_| w.flush()).map_err(write_error(json_path))
 }
 
 /// Writes `asset` as a binary glTF (`.glb`: header, JSON chunk, BIN chunk) into `w`, streaming the

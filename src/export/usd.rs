@@ -42,7 +42,7 @@ use std::path::Path;
 use glam::{DAffine3, DVec3, Quat};
 
 use crate::asset::Asset;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::io::{write_atomic, write_error};
 use crate::pose::sums;
 
@@ -84,7 +84,7 @@ pub fn write_usda(mut w: impl Write, asset: &Asset) -> Result<()> {
 
 /// The whole `.usda` text of `asset`; `file` names the output in errors.
 pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
-    check(asset, file)?;
+    asset.validate(file)?;
     let skel = &asset.skeleton;
     let joint_nodes = skel.joint_count + 1; // sacrum + rig joints; `head` excluded
     let names = identifiers(asset.animations.iter().map(|a| a.name.as_str()));
@@ -92,11 +92,7 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
     let morph_prims = identifiers(asset.morphs.iter().map(|m| m.name.as_str()));
     let has_morphs = !asset.morphs.is_empty();
     let tcps = asset.animations.first().map_or(STATIC_FPS, |a| a.fps);
-    let end = asset
-        .animations
-        .iter()
-        .map(|a| time_code(a.frames().saturating_sub(1), a.fps, tcps))
-        .fold(0.0, f64::max);
+    let end = asset.animations.iter().map(|a| time_code(a.frames().saturating_sub(1), a.fps, tcps)).fold(0.0, f64::max);
 
     let mut s = String::with_capacity(1 << 16);
     s.push_str("#usda 1.0\n(\n");
@@ -122,8 +118,7 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
     let _ = writeln!(s, "    def Skeleton \"{SKELETON_PRIM}\" (\n        prepend apiSchemas = [\"SkelBindingAPI\"]\n    )\n    {{");
     let _ = writeln!(s, "        uniform token[] joints = [{}]", list(paths.iter().map(|p| quote(p))));
     let _ = writeln!(s, "        uniform matrix4d[] bindTransforms = [{}]", list(rest_world[..joint_nodes].iter().map(matrix)));
-    let rest_rel: Vec<DAffine3> =
-        (0..joint_nodes).map(|i| DAffine3::from_rotation_translation(rest_locals[i], skel.offsets[i])).collect();
+    let rest_rel: Vec<DAffine3> = (0..joint_nodes).map(|i| DAffine3::from_rotation_translation(rest_locals[i], skel.offsets[i])).collect();
     let _ = writeln!(s, "        uniform matrix4d[] restTransforms = [{}]", list(rest_rel.iter().map(matrix)));
     // Joint limits and rests, degrees (flexion, axial, lateral), one entry per `joints` entry (the
     // sacrum, which never moves, has zeros): absolute, and relative to rest (limits − rest).
@@ -204,10 +199,8 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
     // Torso mesh (omitted when the asset has none).
     let m = &asset.torso;
     if !m.positions.is_empty() {
-        let (lo, hi) = m.positions.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), p| (lo.min(p.as_dvec3()), hi.max(p.as_dvec3())),
-        );
+        let (lo, hi) =
+            m.positions.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.min(p.as_dvec3()), hi.max(p.as_dvec3())));
         let _ = writeln!(s, "\n    def Mesh \"{MESH_PRIM}\" (\n        prepend apiSchemas = [\"SkelBindingAPI\"]\n    )\n    {{");
         s.push_str("        uniform token subdivisionScheme = \"none\"\n");
         s.push_str("        uniform token orientation = \"rightHanded\"\n");
@@ -247,78 +240,6 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
     }
     s.push_str("}\n");
     Ok(s)
-}
-
-/// Checks that the asset can be written: consistent sizes, finite numbers, valid skin indices.
-fn check(asset: &Asset, file: &str) -> Result<()> {
-    let skel = &asset.skeleton;
-    let n = skel.joint_count;
-    let bad = |field: String, problem: String| Err(Error::invalid(file, field, problem));
-    if n != asset.rig.joints.len() || skel.len() != n + 2 {
-        return bad("skeleton".into(), format!("has {} nodes for {} rig joints; build it with Skeleton::from_rig", skel.len(), asset.rig.joints.len()));
-    }
-    if asset.animations.is_empty() {
-        if asset.pose.len() != n {
-            return bad("pose".into(), format!("has {} joints but the rig has {n}", asset.pose.len()));
-        }
-        if let Some(j) = asset.pose.iter().position(|a| !a.is_finite()) {
-            return bad(format!("pose[{j}]"), "has a non-finite angle".into());
-        }
-    }
-    for (c, a) in asset.animations.iter().enumerate() {
-        let at = |f: &str| format!("animations[{c}] ({}).{f}", a.name);
-        if a.fps == 0 {
-            return bad(at("fps"), "is 0; give a positive key rate".into());
-        }
-        if a.joints != n || a.rotations.len() != a.frames() * n {
-            return bad(at("rotations"), format!("holds {} rotations for {} keys of {} joints; the rig has {n} joints", a.rotations.len(), a.frames(), a.joints));
-        }
-        if a.frames() == 0 {
-            return bad(at("targets"), "is empty; a clip needs at least one key".into());
-        }
-        if let Some(k) = a.rotations.iter().position(|q| !q.is_finite()) {
-            return bad(at(&format!("rotations[{k}]")), "is not finite".into());
-        }
-        if let Some(k) = a.targets.iter().position(|t| !t.is_finite()) {
-            return bad(at(&format!("targets[{k}]")), "is not finite".into());
-        }
-    }
-    let m = &asset.torso;
-    let v = m.positions.len();
-    if m.normals.len() != v || m.joints.len() != v || m.weights.len() != v {
-        return bad("torso".into(), format!("has {v} positions but {} normals, {} joint sets, {} weight sets", m.normals.len(), m.joints.len(), m.weights.len()));
-    }
-    if !m.indices.len().is_multiple_of(3) || m.indices.iter().any(|&i| i as usize >= v) {
-        return bad("torso.indices".into(), format!("is not a list of triangles over {v} vertices"));
-    }
-    if m.positions.iter().chain(&m.normals).any(|p| !p.is_finite()) || m.weights.iter().flatten().any(|w| !w.is_finite()) {
-        return bad("torso".into(), "holds a non-finite position, normal or weight".into());
-    }
-    if let Some(i) = m.joints.iter().position(|js| js.iter().any(|&j| j as usize > n)) {
-        return bad(format!("torso.joints[{i}]"), format!("names a node above {n}; only sacrum and the rig joints carry skin"));
-    }
-    if !asset.morphs.is_empty() {
-        if v == 0 {
-            return bad("morphs".into(), "are given for an asset without a torso mesh".into());
-        }
-        let weights = asset.morph_weights(&asset.rig.rest_pose()).len();
-        if weights != asset.morphs.len() {
-            return bad("morphs".into(), format!("holds {} morphs but the rig's poses give {weights} weights; build them with corrective::build", asset.morphs.len()));
-        }
-    }
-    for (k, mo) in asset.morphs.iter().enumerate() {
-        let at = format!("morphs[{k}] ({})", mo.name);
-        if mo.indices.is_empty() || mo.indices.len() != mo.offsets.len() {
-            return bad(at, format!("has {} indices and {} offsets; give one offset per index, at least one", mo.indices.len(), mo.offsets.len()));
-        }
-        if let Some(i) = mo.indices.iter().position(|&i| i as usize >= v) {
-            return bad(format!("{at}.indices[{i}]"), format!("is not one of the torso's {v} vertices"));
-        }
-        if mo.offsets.iter().any(|o| !o.is_finite()) {
-            return bad(format!("{at}.offsets"), "holds a non-finite offset".into());
-        }
-    }
-    Ok(())
 }
 
 /// Joint paths `sacrum`, `sacrum/L5_S1`, … for the first `count` skeleton nodes (parents first).

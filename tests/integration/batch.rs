@@ -78,7 +78,8 @@ fn one_bad_entry_fails_alone_and_the_exit_code_says_so() {
 
 #[test]
 fn shards_partition_the_jobs() {
-    let m: Manifest = serde_json::from_str(r#"{"rigs": ["adult-average"], "statures": {"from": 1.5, "to": 1.9, "count": 11}, "clips": ["breathing", "roll"]}"#).unwrap();
+    let m: Manifest =
+        serde_json::from_str(r#"{"rigs": ["adult-average"], "statures": {"from": 1.5, "to": 1.9, "count": 11}, "clips": ["breathing", "roll"]}"#).unwrap();
     let all = m.jobs("m.json").unwrap();
     assert_eq!(all.len(), 22);
     let mut seen = Vec::new();

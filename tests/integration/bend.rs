@@ -8,8 +8,8 @@ use spinerig::rig::{Angles, Dof, Rig};
 use crate::common::{run_err, run_ok};
 
 const LABELS: [&str; 26] = [
-    "C0", "C1", "C2", "C3", "C4", "C5", "C6", "C7", "T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9", "T10", "T11",
-    "T12", "L1", "L2", "L3", "L4", "L5", "S1",
+    "C0", "C1", "C2", "C3", "C4", "C5", "C6", "C7", "T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9", "T10", "T11", "T12", "L1", "L2", "L3", "L4", "L5",
+    "S1",
 ];
 
 /// Per joint and DOF: (extension below rest, flexion above rest, rest).

@@ -136,11 +136,7 @@ fn roll_head_side_path(rig: &str) -> Vec<[f64; 2]> {
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("time,site,x,y,z"));
-    lines
-        .map(|l| l.split(',').collect::<Vec<_>>())
-        .filter(|f| f[1] == "head")
-        .map(|f| [f[4].parse().unwrap(), f[3].parse().unwrap()])
-        .collect()
+    lines.map(|l| l.split(',').collect::<Vec<_>>()).filter(|f| f[1] == "head").map(|f| [f[4].parse().unwrap(), f[3].parse().unwrap()]).collect()
 }
 
 #[test]
@@ -172,19 +168,11 @@ fn the_roll_draws_a_figure_eight_with_the_head() {
 #[test]
 fn a_plain_forward_and_back_roll_is_not_counted_as_crossing() {
     // Zero interpolation "yes" and one initiator: out and back on (nearly) the same path.
-    let p = write(
-        "nod.json",
-        r#"{"keys":[{"time":1,"moves":[{"offset":{"flexion":40}}]},{"time":2,"moves":[{"offset":{"flexion":0}}]}]}"#,
-    );
+    let p = write("nod.json", r#"{"keys":[{"time":1,"moves":[{"offset":{"flexion":40}}]},{"time":2,"moves":[{"offset":{"flexion":0}}]}]}"#);
     let csv = tmp("nod.csv");
     run_ok(&["trace", p.to_str().unwrap(), "-o", csv.to_str().unwrap()]);
     let text = std::fs::read_to_string(&csv).unwrap();
-    let path: Vec<[f64; 2]> = text
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect::<Vec<_>>())
-        .map(|f| [f[4].parse().unwrap(), f[3].parse().unwrap()])
-        .collect();
+    let path: Vec<[f64; 2]> = text.lines().skip(1).map(|l| l.split(',').collect::<Vec<_>>()).map(|f| [f[4].parse().unwrap(), f[3].parse().unwrap()]).collect();
     let cr = self_crossings(&path);
     assert!(cr.is_empty(), "{cr:?}");
 }
@@ -227,7 +215,10 @@ fn clip_help_lists_the_options() {
 
 /// Decodes every animation of a glTF file: name, extras targets, and per key the joint angles (YXZ
 /// split of the decoded rotations, rig order, found by node name).
-fn decode_animations(path: &Path, rig: &Rig) -> Vec<(String, Vec<[f64; 3]>, Vec<Vec<spinerig::Angles>>)> {
+/// One decoded animation: name, extras targets, joint angles per key.
+type Decoded = (String, Vec<[f64; 3]>, Vec<Vec<spinerig::Angles>>);
+
+fn decode_animations(path: &Path, rig: &Rig) -> Vec<Decoded> {
     let (doc, buffers, _) = gltf::import(path).unwrap();
     let n = rig.joints.len();
     let mut out = Vec::new();

@@ -235,11 +235,8 @@ fn sweep(a: &Asset, name: &str, keys: usize, fps: u32, t: Angles) -> Animation {
     let (mut targets, mut rotations) = (Vec::new(), Vec::new());
     for k in 0..keys {
         let u = k as f64 / (keys - 1).max(1) as f64;
-        let target = Angles::new(
-            rest.flexion + u * (t.flexion - rest.flexion),
-            rest.axial + u * (t.axial - rest.axial),
-            rest.lateral + u * (t.lateral - rest.lateral),
-        );
+        let target =
+            Angles::new(rest.flexion + u * (t.flexion - rest.flexion), rest.axial + u * (t.axial - rest.axial), rest.lateral + u * (t.lateral - rest.lateral));
         let r = bend(rig, &cur, &BendParams::new(n, target)).unwrap();
         cur = r.joints.clone();
         targets.push(r.sum);
@@ -451,10 +448,8 @@ fn pose_command_writes_every_output() {
     let dir = tempfile::tempdir().unwrap();
     let glb_path = dir.path().join("fig1.glb");
     let gltf_path = dir.path().join("fig1.gltf");
-    let out = run_ok(&[
-        "pose", "--target", "-52,58,-7", "--rig", "male-95", "--skin", "slices",
-        "-o", glb_path.to_str().unwrap(), "-o", gltf_path.to_str().unwrap(),
-    ]);
+    let out =
+        run_ok(&["pose", "--target", "-52,58,-7", "--rig", "male-95", "--skin", "slices", "-o", glb_path.to_str().unwrap(), "-o", gltf_path.to_str().unwrap()]);
     let lines: Vec<_> = out.lines().collect();
     assert_eq!(lines.len(), 3, "{out}");
     assert!(lines[0].contains("fig1.glb") && lines[0].contains("bytes"), "{out}");
@@ -707,7 +702,11 @@ fn decoded_file_keeps_the_volume_within_5_percent_through_the_roll_clip() {
         mesh.normals = vec![Vec3::Y; mesh.positions.len()];
         let skin = doc.skins().next().unwrap();
         let sr = skin.reader(|b| Some(&buffers[b.index()]));
-        let bind: Vec<DAffine3> = sr.read_inverse_bind_matrices().unwrap().map(|m| DAffine3::from_mat4(DMat4::from_cols_array_2d(&m.map(|c| c.map(|x| x as f64)))).inverse()).collect();
+        let bind: Vec<DAffine3> = sr
+            .read_inverse_bind_matrices()
+            .unwrap()
+            .map(|m| DAffine3::from_mat4(DMat4::from_cols_array_2d(&m.map(|c| c.map(|x| x as f64)))).inverse())
+            .collect();
         let morphs = decode_sparse_morphs(&doc, &buffers);
         let v0 = spinerig::torso::volume(&mesh.positions, &mesh.indices);
         let gl = doc.animations().next().unwrap();
@@ -764,12 +763,16 @@ fn slices_and_morphless_assets_have_no_targets_and_sparse_keeps_files_small() {
 fn inconsistent_morphs_are_errors_naming_the_field() {
     let base = real_asset("female-5", spinerig::torso::SkinMode::Smooth, &[]);
     let nv = base.torso.positions.len() as u32;
-    let cases: Vec<(Box<dyn Fn(&mut Asset)>, &str)> = vec![
+    type Break = Box<dyn Fn(&mut Asset)>;
+    let cases: Vec<(Break, &str)> = vec![
         (Box::new(move |a: &mut Asset| a.morphs[3].indices.push(nv)), "morphs[3]"),
         (Box::new(|a: &mut Asset| a.morphs[0].offsets[0].x = f32::NAN), "morphs[0]"),
-        (Box::new(|a: &mut Asset| {
-            a.morphs.pop();
-        }), "morphs"),
+        (
+            Box::new(|a: &mut Asset| {
+                a.morphs.pop();
+            }),
+            "morphs",
+        ),
         (Box::new(|a: &mut Asset| a.morphs[2].indices.swap(0, 1)), "morphs[2]"),
     ];
     for (break_it, field) in cases {

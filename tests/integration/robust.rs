@@ -74,7 +74,11 @@ fn snapshot(dir: &std::path::Path) -> std::collections::BTreeMap<std::path::Path
     while let Some(d) = todo.pop() {
         for e in std::fs::read_dir(&d).unwrap() {
             let p = e.unwrap().path();
-            if p.is_dir() { todo.push(p) } else { out.insert(p.clone(), std::fs::read(&p).unwrap_or_default()); }
+            if p.is_dir() {
+                todo.push(p)
+            } else {
+                out.insert(p.clone(), std::fs::read(&p).unwrap_or_default());
+            }
         }
     }
     out
@@ -104,7 +108,8 @@ fn bad_input_catalogue_fails_cleanly() {
                 .replace("{outdir}", out_dir.path().to_str().unwrap())
                 .replace("{out}", out.to_str().unwrap())
         };
-        let strs = |v: &serde_json::Value| -> Vec<String> { v.as_array().map(|a| a.iter().map(|x| x.as_str().unwrap().to_string()).collect()).unwrap_or_default() };
+        let strs =
+            |v: &serde_json::Value| -> Vec<String> { v.as_array().map(|a| a.iter().map(|x| x.as_str().unwrap().to_string()).collect()).unwrap_or_default() };
         let (args, words, absent, env): (Vec<String>, Vec<String>, Vec<String>, Option<String>) = match spec {
             serde_json::Value::Array(_) => {
                 let f = file.to_str().unwrap().to_string();
@@ -119,12 +124,7 @@ fn bad_input_catalogue_fails_cleanly() {
                 words.push(name.clone());
                 (args, words, vec![], None)
             }
-            _ => (
-                strs(&spec["args"]).iter().map(|a| fill(a)).collect(),
-                strs(&spec["words"]),
-                strs(&spec["absent"]),
-                spec["env"].as_str().map(String::from),
-            ),
+            _ => (strs(&spec["args"]).iter().map(|a| fill(a)).collect(), strs(&spec["words"]), strs(&spec["absent"]), spec["env"].as_str().map(String::from)),
         };
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let err = crate::common::run_err_env(&args, env.as_deref());

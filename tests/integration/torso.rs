@@ -27,11 +27,7 @@ fn extreme_poses(rig: &Rig) -> Vec<(String, Vec<Angles>)> {
         }
     }
     for corner in 0..8usize {
-        let pose = rig
-            .joints
-            .iter()
-            .map(|j| Angles::from_array(std::array::from_fn(|k| j.limits.get(Dof::ALL[k])[(corner >> k) & 1])))
-            .collect();
+        let pose = rig.joints.iter().map(|j| Angles::from_array(std::array::from_fn(|k| j.limits.get(Dof::ALL[k])[(corner >> k) & 1]))).collect();
         out.push((format!("all DOFs at corner {corner:03b} (flexion, axial, lateral bits)"), pose));
     }
     out
@@ -214,10 +210,7 @@ fn slices_without_overlap_show_gaps() {
     let tubes = torso::tubes(&rig, &skel, &opts);
     let rest = torso::coverage(&tubes, &b, &b);
     assert!(rest.margin <= 1e-9, "touching slices cannot be strictly covered at rest: {rest:?}");
-    let worst = extreme_poses(&rig)
-        .iter()
-        .map(|(_, pose)| torso::coverage(&tubes, &b, &skel.pose_world(pose)).margin)
-        .fold(f64::INFINITY, f64::min);
+    let worst = extreme_poses(&rig).iter().map(|(_, pose)| torso::coverage(&tubes, &b, &skel.pose_world(pose)).margin).fold(f64::INFINITY, f64::min);
     assert!(worst < -0.005, "touching slices should open a gap of millimetres when bent, worst margin {worst}");
 }
 
@@ -285,9 +278,20 @@ fn smooth_asset_with_correctives_keeps_its_volume_at_the_extreme_poses() {
             let change = torso::volume(&torso::skin(&mesh, &b, &world), &mesh.indices) / v0 - 1.0;
             let plain = torso::volume(&torso::skin(&asset.torso, &b, &world), &mesh.indices) / v0 - 1.0;
             plain_worst = plain_worst.max(plain.abs());
-            assert!(change.abs() < 0.05, "{} at {pose_name}: volume changed {:+.2} % with correctives (plain {:+.2} %)", rig.name, 100.0 * change, 100.0 * plain);
+            assert!(
+                change.abs() < 0.05,
+                "{} at {pose_name}: volume changed {:+.2} % with correctives (plain {:+.2} %)",
+                rig.name,
+                100.0 * change,
+                100.0 * plain
+            );
         }
-        assert!(plain_worst > 0.05, "{}: without correctives some extreme should exceed 5 % ({:.2} %), else this test proves nothing", rig.name, 100.0 * plain_worst);
+        assert!(
+            plain_worst > 0.05,
+            "{}: without correctives some extreme should exceed 5 % ({:.2} %), else this test proves nothing",
+            rig.name,
+            100.0 * plain_worst
+        );
     }
     // The slices skin needs none: its assets carry no morphs.
     let rig = Rig::default_rig();
