@@ -14,6 +14,7 @@ use pyo3::types::{PyDict, PyList};
 use serde_json::Value;
 use spinerig::asset::Asset;
 use spinerig::clip::{self, Clip, Length};
+use spinerig::error::{FieldPath, Problem, Source};
 use spinerig::export::{self, Format};
 use spinerig::pose::{PoseDoc, name_angles};
 use spinerig::torso::SkinMode;
@@ -21,9 +22,17 @@ use spinerig::{Angles, BendSpec, Rig, bend as solve};
 
 create_exception!(spinerig, Error, PyValueError, "A spinerig input is wrong; the message names the file or argument, the field and the fix.");
 
-/// Turns a library error into `spinerig.Error` with the same sentence the CLI prints.
+/// Turns a library error into `spinerig.Error` with the sentences the CLI prints; the arguments the
+/// library names are worded as this module's keywords (`from` → `from_`) under `spinerig`.
 fn err(e: spinerig::Error) -> PyErr {
-    Error::new_err(e.to_string())
+    match e {
+        spinerig::Error::Invalid { input: Source::Arguments, problems } => {
+            let keyword = |p: &str| if p == "from" { "from_".to_string() } else { p.to_string() };
+            let problems = problems.into_iter().map(|p| Problem { path: FieldPath::from(keyword(p.path.as_str())), ..p }).collect();
+            Error::new_err(spinerig::Error::Invalid { input: Source::File("spinerig".into()), problems }.to_string())
+        }
+        e => Error::new_err(e.to_string()),
+    }
 }
 
 /// `spinerig.Error` with a message of our own.
@@ -154,7 +163,7 @@ impl BendOptions<'_, '_> {
             resistance: self.resistance,
             zero_interp: Some(self.zero_interp),
         };
-        let params = spec.resolve(rig, target, "spinerig.bend", "").map_err(err)?;
+        let params = spec.resolve(rig, target, Source::Arguments, &FieldPath::root()).map_err(err)?;
         solve(rig, &current, &params).map_err(err)
     }
 }

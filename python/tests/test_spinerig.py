@@ -4,6 +4,7 @@ The CLI binary is $SPINERIG_BIN (default target/release/spinerig); scripts/test.
 """
 
 import json
+import re
 import os
 import pathlib
 import subprocess
@@ -22,6 +23,14 @@ def cli(*args, check=True):
     if check and r.returncode != 0:
         raise AssertionError(f"spinerig {args} failed: {r.stderr}")
     return r
+
+
+def sentences(message):
+    """The problem sentences of an error message, without its location (`spinerig:`, `command line:`)
+    and without the name of the argument each one is about (`from_` here, `--from` on the CLI)."""
+    body = message.strip().splitlines()[-1].split(": ", 1)[1]
+    body = re.sub(r"^\d+ problems: ", "", body)
+    return [re.sub(r"^`[^`]*` ", "", p) for p in re.split(r"; (?=`)", body)]
 
 
 def cli_json(*args):
@@ -65,8 +74,8 @@ def test_bend_matches_cli_on_random_input(target, rig, frm, to, initiator, resis
     if r.returncode != 0:
         with pytest.raises(spinerig.Error) as e:
             spinerig.bend(target, rig, **kw)
-        # The sentence after the location is the CLI's (the location names `spinerig.bend` and the keyword).
-        assert str(e.value).split(" ", 2)[-1] in r.stderr, (str(e.value), r.stderr)
+        # The sentences are the CLI's (the location and the argument names are the module's own).
+        assert sentences(str(e.value)) == sentences(r.stderr), (str(e.value), r.stderr)
         return
     got = spinerig.bend(target, rig, **kw)
     assert got == json.loads(r.stdout)
@@ -108,7 +117,7 @@ def test_errors_are_value_errors_with_the_cli_sentence():
     assert issubclass(spinerig.Error, ValueError)
     with pytest.raises(spinerig.Error) as e:
         spinerig.rig("nope")
-    assert str(e.value) in cli("rig", "show", "--rig", "nope", check=False).stderr
+    assert sentences(str(e.value)) == sentences(cli("rig", "show", "--rig", "nope", check=False).stderr)
     with pytest.raises(spinerig.Error, match="no joint `T99` in rig `adult-average`"):
         spinerig.bend((0, 0, 0), initiator="T99")
     stderr = cli("bend", "--target", "0,0,0", "--initiator", "T99", check=False).stderr
