@@ -9,7 +9,7 @@ glTF files (bpy.ops.import_scene.gltf, bone_heuristic='BLENDER', disable_bone_sh
 armature whose bones are the skin's joints (`sacrum` and every rig joint; `head` is an end site, which
 Blender imports as an empty parented to the top bone), every rig joint carries the `limits` / `rest`
 extras as custom properties, exactly one skinned mesh, one action per glTF animation; for every action
-and every key, each joint's parent-relative rotation in glTF space is split by the contract's YXZ order
+and every key, each joint's parent-relative rotation in glTF space is split by the documented YXZ order
 and the per-DOF sums are compared with the animation's `extras.spinerig.targets` (≤ 0.01°); the
 evaluated mesh deforms between keys and keeps its volume within ±5 % of the bind pose's. A glTF without
 animations (a static `pose`) is compared with its nodes' own rotations instead. With --usd-out, Blender
@@ -42,6 +42,7 @@ bones' heads are C times the glTF joint positions (≤ 0.1 mm).
 Prints one line per check and `N passed, M failed`; exits 1 on any failure (a missing bpy too).
 """
 
+import argparse
 import json
 import math
 import os
@@ -51,7 +52,7 @@ import sys
 import urllib.parse
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from checklib import boundary_loops, check, finish, quat_to_mat, volume, yxz_angles  # noqa: E402
+from checklib import boundary_loops, check, finish, quat_to_mat, self_test, volume, yxz_angles  # noqa: E402
 
 TOL_SUM = 0.01  # degrees
 TOL_POS = 1e-4  # metres
@@ -78,20 +79,6 @@ def orthonormal(a):
 def bl_mat(m):
     """A mathutils 4×4 matrix as numpy (rows as Blender prints them; column-vector convention)."""
     return np.array([[m[i][j] for j in range(4)] for i in range(4)])
-
-
-def self_test():
-    def ry(d):
-        c, s = math.cos(math.radians(d)), math.sin(math.radians(d))
-        return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-    def rx(d):
-        c, s = math.cos(math.radians(d)), math.sin(math.radians(d))
-        return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-    def rz(d):
-        c, s = math.cos(math.radians(d)), math.sin(math.radians(d))
-        return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-    ok = np.allclose(yxz_angles(ry(-41) @ rx(23) @ rz(12.5)), [23, -41, 12.5], atol=1e-9)
-    return ok and np.allclose(C @ np.array([0.0, 1.0, 0.0]), [0, 0, 1]) and np.allclose(C @ np.array([0.0, 0.0, 1.0]), [0, -1, 0])
 
 
 # ---- reading spinerig's files ----
@@ -219,7 +206,7 @@ def set_frame(frame):
 
 
 def bone_frames(arm, names):
-    """World rotation of each bone's current pose and rest frame (orthonormalised)."""
+    """World rotation of each bone's current pose frame (orthonormalised), by bone name."""
     mw = bl_mat(arm.matrix_world)
     pose = {n: orthonormal(mw @ bl_mat(arm.pose.bones[n].matrix)) for n in names}
     return pose
@@ -386,8 +373,8 @@ def check_gltf(path, usd_out):
     if arm is None:
         return
     bones = set(arm.data.bones.keys())
-    contract = names[0] == "sacrum" and names[1] == "L5_S1" and all(re.fullmatch(r"[CTLS]\d+_[CTLS]\d+", n) for n in names[1:])
-    check(contract and bones == set(names), f"{tag}: bones are sacrum and the {len(names) - 1} rig joints",
+    layout = names[0] == "sacrum" and all(re.fullmatch(r"[CTLS]\d+_[CTLS]\d+", n) for n in names[1:])
+    check(layout and bones == set(names), f"{tag}: bones are sacrum and the {len(names) - 1} rig joints",
           f"extra {sorted(bones - set(names))}, missing {sorted(set(names) - bones)}" if bones != set(names) else "")
     if bones != set(names):
         return
@@ -551,19 +538,13 @@ def check_usda(path):
 
 
 def main(argv):
-    check(self_test(), "YXZ split and the axis conversion C")
-    usd_out = None
-    files = []
-    i = 0
-    while i < len(argv):
-        if argv[i] == "--usd-out" and i + 1 < len(argv):
-            usd_out = argv[i + 1]
-            i += 2
-        else:
-            files.append(argv[i])
-            i += 1
-    if not files:
-        check(False, "no file given", "usage: check_blender.py [--usd-out DIR] FILE.glb|FILE.gltf|FILE.usda ...")
+    ap = argparse.ArgumentParser(description="Import spinerig assets into Blender and check them (see the module doc).")
+    ap.add_argument("--usd-out", metavar="DIR", help="export each imported glTF as USD into DIR")
+    ap.add_argument("files", nargs="+", metavar="FILE", help=".glb, .gltf or .usda files")
+    args = ap.parse_args(argv)
+    axes = np.allclose(C @ np.array([0.0, 1.0, 0.0]), [0, 0, 1]) and np.allclose(C @ np.array([0.0, 0.0, 1.0]), [0, -1, 0])
+    check(self_test() and axes, "YXZ split and the axis conversion C")
+    usd_out, files = args.usd_out, args.files
     for f in files:
         try:
             if f.lower().endswith((".glb", ".gltf")):

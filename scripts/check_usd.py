@@ -6,11 +6,11 @@
                                                  stages Blender exported after importing spinerig's
                                                  glTF, against spinerig's .usda of the same asset
 
-Spinerig stage checks (one line each): it opens; the contract's stage metadata; UsdValidation (every
+Spinerig stage checks (one line each): it opens; the documented stage metadata; UsdValidation (every
 registered validator) reports no error; UsdSkel.Cache finds one skeleton binding with the bound
 SkelAnimation and the skinned torso mesh; the joints are `sacrum`, `sacrum/L5_S1`, ... (top joint
 last); translations, rotations and scales are authored and restTransforms covers every joint; at every
-time code the joint rotations, split by the contract's YXZ order (q = qy(axial)·qx(flexion)·qz(lateral))
+time code the joint rotations, split by the documented YXZ order (q = qy(axial)·qx(flexion)·qz(lateral))
 and summed per DOF, equal `spinerig:target` within 0.01 degree, both from the raw `rotations` samples
 and from SkeletonQuery.ComputeJointLocalTransforms; ComputeSkinnedPoints deforms the mesh.
 
@@ -43,12 +43,13 @@ Blend shapes after the round trip: see check_pair_blendshapes.
 Prints one line per check and `N passed, M failed`; exits 1 on any failure (a missing usd-core too).
 """
 
+import argparse
 import math
 import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from checklib import boundary_loops, check, finish, quat_to_mat, volume, yxz_angles  # noqa: E402
+from checklib import boundary_loops, check, finish, quat_to_mat, rot, self_test, volume, yxz_angles  # noqa: E402
 
 TOL_SUM = 0.01  # degrees, spinerig's own stages
 TOL_ROUNDTRIP = 0.05  # degrees, after Blender
@@ -76,24 +77,6 @@ def gf_rot(m):
 
 def gf_pos(m):
     return np.array([m[3][0], m[3][1], m[3][2]])
-
-
-def rx(deg):
-    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def self_test():
-    """The YXZ split inverts the composition (guards the maths the checks rely on)."""
-    f, a, l = 23.0, -41.0, 12.5
-    def ry(d):
-        c, s = math.cos(math.radians(d)), math.sin(math.radians(d))
-        return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-    def rz(d):
-        c, s = math.cos(math.radians(d)), math.sin(math.radians(d))
-        return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-    got = yxz_angles(ry(a) @ rx(f) @ rz(l))
-    return np.allclose(got, [f, a, l], atol=1e-9)
 
 
 # ---- stage helpers ----
@@ -214,9 +197,9 @@ def check_spinerig(path):
     check(len(targets) == 1 and targets[0].HasJointInfluences(), f"{tag}: one skinned mesh",
           ", ".join(str(t.GetPrim().GetPath()) for t in targets))
     joints = [str(j) for j in skel.GetJointsAttr().Get()]
-    chain_ok = len(joints) >= 3 and joints[0] == "sacrum" and joints[1] == "sacrum/L5_S1" and all(
+    chain_ok = len(joints) >= 3 and joints[0] == "sacrum" and all(
         joints[i].rsplit("/", 1)[0] == joints[i - 1] for i in range(1, len(joints)))
-    check(chain_ok, f"{tag}: joints form the chain sacrum/L5_S1/... ({len(joints)} joints)", ", ".join(joints[:3]) + ", ...")
+    check(chain_ok, f"{tag}: joints form the chain sacrum/<bottom joint>/... ({len(joints)} joints)", ", ".join(joints[:3]) + ", ...")
     check(len(skel.GetRestTransformsAttr().Get() or []) == len(joints) == len(skel.GetBindTransformsAttr().Get() or []),
           f"{tag}: restTransforms and bindTransforms cover all {len(joints)} joints")
     bind_ok = all(Gf.IsClose(a, b, 1e-6) for a, b in zip(
@@ -423,7 +406,7 @@ def check_pair(blender_path, spinerig_path):
     if not check(stage is not None and ref is not None, f"{tag}: both stages open"):
         return
     up = UsdGeom.GetStageUpAxis(stage)
-    c = rx(90.0) if up == "Z" else np.eye(3)
+    c = rot("x", 90.0) if up == "Z" else np.eye(3)
     check(up in ("Y", "Z"), f"{tag}: upAxis {up}; axis conversion C = {'Rx(+90°)' if up == 'Z' else 'identity'}")
     rest_ref, angles_ref, targets_ref = spinerig_reference(ref)
     bindings, cache = skel_binding(stage)
@@ -557,21 +540,15 @@ def check_pair_blendshapes(tag, ref, q, skin, ref_times, tb_of):
 
 
 def main(argv):
+    ap = argparse.ArgumentParser(description="Check spinerig's .usda stages and Blender's USD round trips with usd-core (see the module doc).")
+    ap.add_argument("files", nargs="*", metavar="FILE.usda", help="spinerig stages")
+    ap.add_argument("--pair", nargs=2, action="append", default=[], metavar=("BLENDER.usd", "SPINERIG.usda"),
+                    help="compare Blender's USD export with spinerig's stage (repeatable)")
+    args = ap.parse_args(argv)
+    if not args.files and not args.pair:
+        ap.error("give at least one FILE.usda or --pair")
     check(self_test(), "YXZ split inverts q = qy·qx·qz")
-    files, pairs = [], []
-    i = 0
-    while i < len(argv):
-        if argv[i] == "--pair":
-            if i + 2 >= len(argv):
-                check(False, "--pair needs two files: BLENDER.usd SPINERIG.usda")
-                break
-            pairs.append((argv[i + 1], argv[i + 2]))
-            i += 3
-        else:
-            files.append(argv[i])
-            i += 1
-    if not files and not pairs:
-        check(False, "no file given", "usage: check_usd.py FILE.usda... [--pair BLENDER.usd SPINERIG.usda]...")
+    files, pairs = args.files, args.pair
     for f in files:
         try:
             check_spinerig(f)

@@ -1,4 +1,4 @@
-"""Shared by scripts/check_blender.py and scripts/check_usd.py: the PASS/FAIL ledger, the contract's
+"""Shared by scripts/check_blender.py and scripts/check_usd.py: the PASS/FAIL ledger, the documented
 rotation maths and the mesh volume. Imported from the scripts' own folder."""
 import math
 import sys
@@ -38,11 +38,28 @@ def quat_to_mat(w, x, y, z):
 
 
 def yxz_angles(r):
-    """(flexion, axial, lateral) in degrees of R = Ry(axial)·Rx(flexion)·Rz(lateral) (the contract's order)."""
+    """(flexion, axial, lateral) in degrees of R = Ry(axial)·Rx(flexion)·Rz(lateral) (the order ARCHITECTURE.md states)."""
     flex = math.asin(max(-1.0, min(1.0, -r[1, 2])))
     axial = math.atan2(r[0, 2], r[2, 2])
     lateral = math.atan2(r[1, 0], r[1, 1])
     return np.degrees([flex, axial, lateral])
+
+
+def rot(axis, deg):
+    """3×3 rotation about the x, y or z axis by `deg` degrees (column vectors)."""
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return {
+        "x": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+        "y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+        "z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]),
+    }[axis]
+
+
+def self_test():
+    """The YXZ split inverts the composition R = Ry(axial)·Rx(flexion)·Rz(lateral) (guards the maths the
+    checks rely on)."""
+    f, a, l = 23.0, -41.0, 12.5
+    return bool(np.allclose(yxz_angles(rot("y", a) @ rot("x", f) @ rot("z", l)), [f, a, l], atol=1e-9))
 
 
 def volume(co, tri, loops):

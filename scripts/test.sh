@@ -97,11 +97,6 @@ if [ ${#gltfs[@]} -gt 0 ]; then
   node scripts/validate_gltf.mjs "${gltfs[@]}"
 fi
 
-echo "== Blender smoke check (one armature with a skinned mesh per file)"
-"$SPINERIG_PYTHON" scripts/smoke_blender.py "$out"/pose_*.glb "$out"/pose_*.gltf "$out"/clips.glb \
-  "$out"/test_writer_*.glb "$out"/test_writer_*.gltf \
-  | grep -E '^(PASS|FAIL)|passed'
-
 usdas=("$out"/*.usda)
 py_start=$SECONDS
 py_failed=0

@@ -1,38 +1,9 @@
-//! Bendspine, the paper's motion model: given the current joint angles, a target sum per degree of
-//! freedom and the input parameters (range, initiator, resistor, resistance, zero interpolation), it
-//! computes new joint angles whose sums equal the target. The three DOF are solved independently.
-//!
-//! # Formulas (per DOF; `i` joint index, `k` initiator, `j_i` current angle, degrees)
-//! - Global participation (the paper's "Participation of the spine"): bending
-//!   `P = (Target − Current) / (Max − Current)`, unbending `P = (Target − Current) / (Rest − Current)`,
-//!   clamped to `[0, 1]`. Frozen joints count with their current angle in `Current`, `Max` and `Rest`.
-//! - Participation weight ("a function of the joint number, the initiator joint, and the global
-//!   participation"): `p_i = (1 − (1 − P)·d_i)²` with `d_i = |i − k| / (L + 1)`, `L` the largest distance
-//!   from the initiator to an end of the range. `p_k = 1`; it falls off with distance, never reaches 0, and
-//!   flattens as `P` grows: at `P = 1` every `p_i = 1`.
-//! - Resistance weight ("based on the resistor joint, degree of resistance"): the resistor `ρ` splits the
-//!   range; the resistive region is `ρ` and every joint beyond it away from the initiator, where
-//!   `r_i = 1 − R`. Between initiator and resistor `r_i = 1 − R·|i − k| / |ρ − k|` ("joints between the
-//!   initiator and resistor will have less activity"); on the far side of the initiator `r_i = 1`.
-//!   When `R = 1` the resistive region's weights are 0, so it stays still while the active region can
-//!   reach the target; if it cannot, the active region goes to its limits and the resistive region then
-//!   takes the rest with weights `p_i` ("Then, if there is no other way … the resistive region begins
-//!   to participate").
-//! - Joint weights: bending `w_i = p_i·r_i·(limit_i − j_i)`, unbending `w_i = p_i·r_i·(rest_i − j_i)`, and
-//!   `j_i* = j_i + M·w_i / Σw` with `M = Target − Current`. Each joint thus moves the fraction
-//!   `f_i = M·p_i·r_i / Σw` of its differential. The paper bounds these fractions by 1; a joint whose
-//!   fraction would pass 1 is clamped at its limit (bending) or rest (unbending) and the remainder is
-//!   redistributed over the others by the same formula, until the sum equals the target or nothing can
-//!   move (then the DOF is reported unreached).
-//! - Unbending with joints already past their rest position in the direction of the move: those joints
-//!   interpolate linearly, `j_i* = j_i + P·(rest_i − j_i)`, the others share the remaining movement as
-//!   above; at `P = 1` every active joint is exactly at rest.
-//! - Zero interpolation "yes": a target between the current sum and the rest sum unbends; a target
-//!   across the rest sum first puts every active joint at rest, then bends from there. "No": every move
-//!   bends towards the limits in the direction of the move.
-//!
-//! Identities (asserted in tests): `bend(j, target = Σj) == j`; at `Target = Σ limits` every active joint
-//! is at its limit; unbending to the rest sum puts every active joint at rest; frozen joints never move.
+//! Bendspine, the paper's motion model: from the current joint angles, a target sum per degree of freedom
+//! and the bend parameters ([`BendSpec`], resolved to [`BendParams`]: range, initiator, resistor,
+//! resistance, zero interpolation) it computes new joint angles whose sums equal the target, each DOF
+//! solved independently. Invariants (tested): `bend(j, Σj) == j`; a target at Σ limits puts every active
+//! joint at its limit; the rest sum puts every active joint at rest; frozen joints never move. The
+//! formulas are in ARCHITECTURE.md ("Bendspine").
 
 use serde::de::{Deserializer, MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
@@ -67,7 +38,8 @@ pub struct BendParams {
 }
 
 impl BendParams {
-    /// A bend of every joint of a rig with `n` joints to `target`, with the contract's defaults.
+    /// A bend of every joint of a rig with `n` joints to `target`, with the defaults (ARCHITECTURE.md): every joint
+    /// active, the initiator in the middle, no resistor, zero interpolation yes.
     pub fn new(n: usize, target: Angles) -> Self {
         BendParams { target, from: 0, to: n.saturating_sub(1), initiator: None, resistor: None, resistance: 0.0, zero_interp: true }
     }
@@ -513,28 +485,6 @@ impl BendSpec {
     }
 }
 
-impl<'de> Deserialize<'de> for BendSpec {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
-        struct V;
-        impl<'de> Visitor<'de> for V {
-            type Value = BendSpec;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("an object of bend parameters")
-            }
-            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> std::result::Result<BendSpec, A::Error> {
-                let mut spec = BendSpec::default();
-                while let Some(key) = map.next_key::<String>()? {
-                    if !spec.read_field(&key, &mut map)? {
-                        return Err(serde::de::Error::unknown_field(&key, &BendSpec::FIELDS));
-                    }
-                }
-                Ok(spec)
-            }
-        }
-        d.deserialize_map(V)
-    }
-}
-
 impl BendSpec {
     /// Resolves joint names against `rig` and checks the parameters; `source` and `prefix` (e.g.
     /// `keys[2].moves[0]`) place every problem in the input.
@@ -593,7 +543,14 @@ mod tests {
             assert_eq!(participation_weight(1.0, i, 9, 10.0), 1.0);
             assert!(participation_weight(0.0, i, 9, 10.0) > 0.0);
         }
-        // Falls off monotonically with distance and flattens as P grows.
+        // Falls off monotonically with distance from the initiator (on both sides) ...
+        for p in [0.0, 0.3, 0.9] {
+            for d in 0..9 {
+                assert!(participation_weight(p, 9 - d, 9, 10.0) > participation_weight(p, 9 - d - 1, 9, 10.0), "P {p}, distance {d}");
+                assert!(participation_weight(p, 9 + d, 9, 10.0) > participation_weight(p, 9 + d + 1, 9, 10.0), "P {p}, distance {d}");
+            }
+        }
+        // ... and flattens as P grows: at a given distance a larger P gives a larger weight.
         assert!(participation_weight(0.5, 2, 9, 10.0) > participation_weight(0.1, 2, 9, 10.0));
     }
 
@@ -650,7 +607,7 @@ mod tests {
         for i in 0..8 {
             assert_eq!(r.joints[i].axial, rig.joints[i].limits.axial[1], "active joint {i} not at its limit");
         }
-        assert!((8..18).any(|i| r.joints[i].axial > 0.0));
+        assert!((8..rig.len()).any(|i| r.joints[i].axial > 0.0));
     }
 
     #[test]

@@ -1,60 +1,9 @@
 //! Clips: the paper's Movespine driving Bendspine over time. A clip is a list of keys in time; each key
-//! holds one or more moves, each a bend of a range of joints towards a target. [`bake`] samples the
-//! clip at a fixed rate into an [`Animation`], solving every frame from the previous frame's pose.
-//!
-//! # File format (JSON; the built-ins are `rigs/clips/*.json`)
-//! ```json
-//! {
-//!   "name": "breathing",                 // optional; default: the file's stem
-//!   "description": "one line",           // optional
-//!   "duration": 5.0,                     // optional cycle length, s; default: the last key's time
-//!   "fps": 30,                           // optional preferred rate; `bake --fps` overrides; default 30
-//!   "interpolation": "smooth",           // "linear" (the default) or "smooth"
-//!   "keys": [
-//!     { "time": 1.6,                     // seconds, increasing
-//!       "interpolation": "linear",       // optional: overrides the clip's for the way into this key
-//!       "moves": [                       // applied in order
-//!         { "from": "C7_T1", "to": "T6_T7", "initiator": "C7_T1", "resistor": "T6_T7",
-//!           "resistance": 0.5, "zero_interp": "no",  // or true / false; default "yes"
-//!           "offset": { "flexion": -6.0 } }          // or "target": {...}; omitted DOF hold
-//!       ] }
-//!   ]
-//! }
-//! ```
-//! Joints are names or indices as text (`"T1_T2"`, `"3"`), as `bend --from` takes them; `from`, `to`,
-//! `initiator`, `resistor`, `resistance` and `zero_interp` mean what they mean to `spinerig bend`.
-//!
-//! # Targets of a move: sums over the move's own range
-//! A move's goal is, per degree of freedom, the sum of the angles of the joints in its range
-//! `from..=to` (default: every joint), written either as
-//! - `offset`: degrees away from that range's rest sum, so `{"flexion": -6}` means "6° more extension
-//!   than at rest"; offsets make one clip work on every rig (the built-ins use them), or
-//! - `target`: the range's absolute sum in degrees; for a move over the whole spine this is exactly the
-//!   paper's target, what `spinerig bend --target` takes.
-//!
-//! A DOF left out holds (the move does not change it). Joints outside the range are frozen, so the
-//! spine target handed to Bendspine is `Σ(joints outside the range) + goal`, and "extend T1–T8, then flex
-//! L1–L5" is two moves whose goals do not depend on each other. (A later move whose range overlaps an
-//! earlier one's may change that one's joints; the recorded target is the whole spine's sum after the
-//! last move.)
-//!
-//! # Motion over time
-//! The spine starts in the rig's rest pose at t = 0. A key at t = 0 is applied to it at once; between
-//! keys, each move of the key being approached interpolates its goal from the sum its range had at the
-//! previous key (or at t = 0) to its own goal, with `s(u) = u` (`linear`, the default: constant speed,
-//! no overshoot) or `s(u) = 3u² − 2u³` (`smooth`: eases out of and into every key), `u` the fraction of
-//! the way in time. Every frame is solved by Bendspine from the previous frame's pose, and a key that
-//! falls between two frames is reached exactly in a sub-step at its own time, so key poses do not
-//! depend on the frame rate (the path between them does, for `zero_interp: "no"`, as in the paper).
-//! Repeating (`--cycles`, `--duration`) plays the keys again every `duration` seconds, continuing from
-//! where the spine is; the way from the last key to the next cycle's first key takes
-//! `duration − last time + first time` seconds (a first key at 0 with a last key at `duration` is a
-//! jump, so such a clip should end where it starts). After the last key the pose holds.
-//!
-//! # Unreachable goals
-//! A goal outside what its range can reach on the rig (`Σ min ..= Σ max` of its joints) is an error when
-//! the clip is resolved against the rig, naming the key, move, field and the reachable interval; nothing
-//! is clamped, so every recorded target is one the pose reaches (checked again on every frame).
+//! holds moves, each a bend of a range of joints towards a goal (the range's sums, as `target` or as an
+//! `offset` from its rest sums). [`bake`] samples it at a fixed rate into an [`Animation`], solving every
+//! frame from the previous frame's pose; key poses are reached exactly whatever the rate, and a goal out
+//! of its range's reach is an error, never clamped. File format and motion rules: ARCHITECTURE.md
+//! ("Clips").
 
 use std::path::Path;
 
@@ -83,7 +32,7 @@ pub const MAX_FRAMES: usize = crate::limits::Limits::DEFAULT.frames;
 /// Shortest cycle a clip may have, seconds.
 pub const MIN_CYCLE: f64 = 0.001;
 
-/// Tolerance, degrees, within which a frame's sum must equal its target (the contract allows 0.01°).
+/// Tolerance, degrees, within which a frame's sum must equal its target (ARCHITECTURE.md allows 0.01°).
 pub const FRAME_TOLERANCE: f64 = 1e-6;
 
 /// Times closer than this, seconds, count as equal (key times against frame times).
@@ -732,7 +681,7 @@ pub struct Animation {
     pub name: String,
     /// Keys per second.
     pub fps: u32,
-    /// Target sums per key, degrees (the contract's `extras.spinerig.targets`).
+    /// Target sums per key, degrees (written as glTF `extras.spinerig.targets`).
     pub targets: Vec<Angles>,
     /// Local joint rotations, frame-major: `rotations[k * joints + j]` is rig joint `j` (top to bottom) at
     /// key `k`; unit quaternions, sign-continuous per joint (`dot(key k, key k-1) >= 0`).
@@ -803,20 +752,6 @@ mod tests {
 
     fn err(json: &str) -> String {
         clip(json).and_then(|c| c.plan(&rig(), "test.json").map(|_| ())).unwrap_err().to_string()
-    }
-
-    #[test]
-    fn builtins_load_and_bake_on_every_rig() {
-        for rname in crate::rig::BUILTIN_RIGS {
-            let r = Rig::builtin(rname).unwrap();
-            for name in BUILTIN_CLIPS {
-                let c = Clip::builtin(name).unwrap();
-                assert_eq!(c.name, name);
-                let a = bake(&r, &c, 30, Length::Cycles(1), &mut |_, _| {}).unwrap();
-                assert_eq!(a.frames(), (c.cycle() * 30.0).round() as usize + 1);
-                assert_eq!(a.rotations.len(), a.frames() * r.joints.len());
-            }
-        }
     }
 
     #[test]

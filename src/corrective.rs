@@ -2,8 +2,8 @@
 //!
 //! The joints sit at the flexion axes, in the posterior part of the body (the paper's spine at the back of
 //! every slice), so the torso's centroid lies in front of every bending axis. Bending forward therefore
-//! shortens the front and the enclosed volume shrinks (about −11 % with every joint at its flexion limit
-//! under plain linear-blend skinning), bending backward stretches it (+6 %). Soft tissue is incompressible:
+//! shortens the front and the enclosed volume shrinks (−10.5 … −13.4 % with every joint at its flexion limit
+//! under plain linear-blend skinning), bending backward stretches it (+5.0 … +6.3 %). Soft tissue is incompressible:
 //! a real belly swells as the spine flexes. This module adds that swelling as two sparse morph targets per
 //! joint, `flex_<J>` and `ext_<J>`, whose weights follow the joint's flexion:
 //!
@@ -135,7 +135,7 @@ pub fn weights(rig: &Rig, angles: &[Angles]) -> Vec<f32> {
     weights_of_flexion(rig, angles.iter().map(|a| a.flexion))
 }
 
-/// The morph weights of one key of local joint rotations (rig order). Only the flexion of the contract's
+/// The morph weights of one key of local joint rotations (rig order). Only the flexion of the
 /// YXZ split is needed: for `q = qy·qx·qz`, `sin(flexion) = 2(w·x − y·z)`.
 pub fn weights_of_rotations(rig: &Rig, rotations: &[Quat]) -> Vec<f32> {
     weights_of_flexion(rig, rotations.iter().map(|q| flexion_of(*q)))
@@ -209,57 +209,12 @@ fn ring_centres(positions: &[Vec3]) -> Vec<Vec3> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bend::{BendParams, bend};
-    use crate::torso::SkinMode;
-
-    fn check_rig(name: &str) {
-        let rig = Rig::resolve(name).unwrap();
-        let skel = Skeleton::from_rig(&rig);
-        let mesh = TorsoMesh::build(&rig, &skel, SkinMode::Smooth);
-        let morphs = build(&rig, &skel, &mesh);
-        assert_eq!(morphs.len(), 2 * rig.len());
-        let bind = skel.pose_world(&rig.rest_pose());
-        let v0 = torso::volume(&mesh.positions, &mesh.indices);
-        let vol = |pose: &[Angles], corrected: bool| {
-            let mut m = mesh.clone();
-            if corrected {
-                m.positions = apply(&mesh.positions, &morphs, &weights(&rig, pose));
-            }
-            torso::volume(&torso::skin(&m, &bind, &skel.pose_world(pose)), &m.indices) / v0 - 1.0
-        };
-        let mut poses: Vec<(String, Vec<Angles>)> = Vec::new();
-        for (what, lim) in [("min", 0usize), ("max", 1)] {
-            for d in crate::rig::Dof::ALL {
-                let p = rig
-                    .joints
-                    .iter()
-                    .map(|j| {
-                        let mut a = j.rest;
-                        a[d] = j.limits.get(d)[lim];
-                        a
-                    })
-                    .collect();
-                poses.push((format!("every {} at {what}", d.name()), p));
-            }
-            poses.push((format!("everything at {what}"), rig.joints.iter().map(|j| if lim == 0 { j.limits.min() } else { j.limits.max() }).collect()));
-        }
-        for t in [[-52.0, 58.0, -7.0], [18.0, 108.0, -68.0], [85.0, 0.0, 0.0]] {
-            poses.push((format!("bend {t:?}"), bend(&rig, &rig.rest_pose(), &BendParams::new(rig.len(), Angles::from_array(t))).unwrap().joints));
-        }
-        let plain_worst = poses.iter().map(|(_, p)| vol(p, false).abs()).fold(0.0, f64::max);
-        assert!(plain_worst > 0.05, "{name}: plain skinning should lose > 5 % somewhere (else this test proves nothing): {plain_worst}");
-        for (what, p) in &poses {
-            let dv = vol(p, true);
-            assert!(dv.abs() < 0.05, "{name}: {what}: volume changes {:.2} % with correctives", dv * 100.0);
-        }
-        // At rest every weight is 0, so the corrected mesh is the bind mesh.
-        assert!(weights(&rig, &rig.rest_pose()).iter().all(|&w| w == 0.0));
-    }
 
     #[test]
-    fn correctives_keep_the_volume_within_5_percent_at_the_extremes() {
-        for r in ["adult-average", "male-95", "female-5", "rigs/cervical-25.json"] {
-            check_rig(r);
+    fn at_rest_every_weight_is_zero() {
+        for name in crate::rig::BUILTIN_RIGS {
+            let rig = Rig::builtin(name).unwrap();
+            assert!(weights(&rig, &rig.rest_pose()).iter().all(|&w| w == 0.0), "{name}");
         }
     }
 
@@ -276,12 +231,14 @@ mod tests {
     fn weights_are_fractions_of_the_range_beyond_rest() {
         let rig = Rig::default_rig();
         let mut pose = rig.rest_pose();
-        let j = &rig.joints[16];
-        pose[16].flexion = j.rest.flexion + 0.5 * (j.limits.flexion[1] - j.rest.flexion);
-        pose[3].flexion = j.limits.flexion[0].max(rig.joints[3].limits.flexion[0]);
+        // Joint k half way from rest to its flexion limit, joint 3 at its own extension limit.
+        let k = rig.len() - 2;
+        let j = &rig.joints[k];
+        pose[k].flexion = j.rest.flexion + 0.5 * (j.limits.flexion[1] - j.rest.flexion);
+        pose[3].flexion = rig.joints[3].limits.flexion[0];
         let w = weights(&rig, &pose);
-        assert!((w[32] - 0.5).abs() < 1e-6 && w[33] == 0.0);
-        assert!(w[7] > 0.0 && w[6] == 0.0);
+        assert!((w[2 * k] - 0.5).abs() < 1e-6 && w[2 * k + 1] == 0.0, "flex/ext of joint {k}: {} {}", w[2 * k], w[2 * k + 1]);
+        assert!((w[7] - 1.0).abs() < 1e-6 && w[6] == 0.0, "flex/ext of joint 3: {} {}", w[6], w[7]);
         assert!(w.iter().all(|&x| (0.0..=1.0).contains(&x)));
     }
 }

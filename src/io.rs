@@ -1,4 +1,5 @@
-//! Whole-or-nothing file output: write to a temporary file beside the destination, then rename.
+//! Files in and out: reading a rig, clip or manifest as UTF-8 text, and whole-or-nothing output (write
+//! to a temporary file beside the destination, then rename).
 
 use std::io::{BufWriter, Write};
 use std::path::Path;

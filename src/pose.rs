@@ -24,7 +24,7 @@ pub fn joint_rotation(a: Angles) -> DQuat {
     DQuat::from_euler(EulerRot::YXZ, a.axial.to_radians(), a.flexion.to_radians(), a.lateral.to_radians())
 }
 
-/// Splits a local rotation back into angles (degrees) by the contract's YXZ order; the inverse of
+/// Splits a local rotation back into angles (degrees) by the YXZ order; the inverse of
 /// [`joint_rotation`] for flexion within ±90°.
 pub fn rotation_angles(q: DQuat) -> Angles {
     let (y, x, z) = q.to_euler(EulerRot::YXZ);
@@ -165,7 +165,7 @@ pub fn forward_kinematics(parents: &[Option<usize>], offsets: &[DVec3], locals: 
     }
 }
 
-/// One joint's angles with its name, as in the contract's pose JSON.
+/// One joint's angles with its name, as in the pose JSON (ARCHITECTURE.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NamedAngles {
@@ -179,7 +179,7 @@ pub struct NamedAngles {
     pub lateral: f64,
 }
 
-/// The contract's pose document: what `spinerig bend --json` prints and `--current` reads.
+/// The pose document (ARCHITECTURE.md): what `spinerig bend --json` prints and `--current` reads.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PoseDoc {

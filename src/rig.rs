@@ -26,7 +26,7 @@ pub enum Dof {
 }
 
 impl Dof {
-    /// The three degrees of freedom in the contract's order (flexion, axial, lateral).
+    /// The three degrees of freedom in their order everywhere (flexion, axial, lateral).
     pub const ALL: [Dof; 3] = [Dof::Flexion, Dof::Axial, Dof::Lateral];
 
     /// The lower-case name used in files and on the command line.
@@ -257,7 +257,7 @@ pub struct Anthropometry {
     pub stature: f64,
     /// Height of the S1 upper end plate (the skeleton's root) above the floor.
     pub sacrum_height: f64,
-    /// Distance from the `C7_T1` joint up to the top of the head (the `head` site).
+    /// Distance from the top joint's flexion axis up to the top of the head (the `head` site).
     pub head_height: f64,
     /// Biacromial (shoulder) breadth.
     pub shoulder_breadth: f64,

@@ -1,81 +1,9 @@
-//! The torso (the paper's "Design for a new torso"): one contoured slice per vertebra on the spine,
-//! a shoulder/neck cap on the top joint and a pelvis cap on the sacrum, skinned to the skeleton.
-//!
-//! # Body shape
-//!
-//! Every cross-section is horizontal in the bind (rest) pose and is a *two-sided superellipse*: with
-//! half-breadth `a`, half-depth `b` and centre `(cx, cz)`, the ring point at parameter `θ` is
-//!
-//! ```text
-//! x = cx + a · sgn(cos θ) |cos θ|^(2/p),   z = cz + b · sgn(sin θ) |sin θ|^(2/p),
-//! p = p_front for sin θ ≥ 0 (the figure faces +Z), p = p_back otherwise,
-//! ```
-//!
-//! so `|x − cx|^p / a^p + |z − cz|^p / b^p = 1`: `p = 2` is an ellipse, larger `p` is boxier (a flatter
-//! back, squarer shoulders). The two halves meet with a common tangent at `θ = 0, π`.
-//!
-//! The section's size follows the body along the spine. A vertebra label gets a *level*
-//! `C k → k`, `T k → 7 + k`, `L k → 19 + k` (so T1 = 8, L5 = 24); joint `j` (between vertebrae `j − 1`
-//! and `j`) sits at level `level(j) − 0.5`, the lowest joint at `level(last) + 0.5`. The section at a
-//! level is interpolated between five key sections with a smoothstep `s(u) = 3u² − 2u³` (C¹, no
-//! overshoot): every field `f(ℓ) = f_k + (f_{k+1} − f_k) · s((ℓ − ℓ_k) / (ℓ_{k+1} − ℓ_k))`, clamped
-//! outside the first and last key. From `rig.anthropometry` (breadth `B`, depth `D`, back depth `β`):
-//!
-//! | key      | level | breadth             | depth              | back    | p_front | p_back |
-//! |----------|-------|---------------------|--------------------|---------|---------|--------|
-//! | neck     | 6.5   | 0.31 · shoulder_B   | 0.48 · chest_D     | 0.75 β  | 2.0     | 2.0    |
-//! | shoulder | 7.5   | shoulder_B          | 0.68 · chest_D     | β       | 2.8     | 3.4    |
-//! | chest    | 11.5  | chest_B             | chest_D            | β       | 2.3     | 3.0    |
-//! | waist    | 22    | waist_B             | waist_D            | β       | 2.2     | 2.6    |
-//! | hip      | 28    | hip_B               | hip_D              | 1.3 β   | 2.4     | 2.4    |
-//!
-//! (The neck and the relative depths are estimates; everything else is the rig's measurement.)
-//! The spine sits at the posterior side of every slice: the section's back surface lies `back` behind
-//! the spinal line (the polyline through the vertebral-body centres, [`Skeleton::vertebra_center`]),
-//! so `cz = z_spine − back + D/2`, `cx = x_spine`.
-//!
-//! Above the top joint a cap (bound to the top joint's node) runs from the top section through the
-//! shoulder's rounding (when the top is above the neck key: sections interpolated from the top's to the
-//! neck's along `SHOULDER_CURVE` over a rise of `0.055 H`, `H` the stature) into a neck stub (`0.05 H`
-//! for a thoracic top, shorter for a cervical one) closed by a dome. Below the lowest joint a pelvis
-//! cap (bound to `sacrum`) carries the level on at one level per lowest-slice height down to the hip
-//! key (`d_hip`, clamped to `0.04…0.09 H`), then closes under the buttocks `d_hip + 0.053 H` below the
-//! joint.
-//!
-//! # Skinning
-//!
-//! Vertebra `v` (between joints `v` and `v + 1`) moves with the node of joint `v + 1`,
-//! `n − (v + 1)` for `n` joints, so with node `n − v` above it and `n − v − 2` below it (`sacrum` = 0
-//! below the lowest vertebra, the top joint's node `n` above the highest).
-//!
-//! * [`SkinMode::Smooth`]: one closed surface, a stack of rings capped by a pole at each end. In
-//!   slice `v` the rings sit at the fractions `t = 0, 1/3, 2/3` of its height (0 = its lower joint);
-//!   a ring's weights are the "tent" `w_own = 1/2 + min(t, 1 − t)`, the rest (`1 − w_own`) going to the
-//!   neighbour on the nearer side, i.e. weights interpolate linearly between vertebra centres and are
-//!   1/2 : 1/2 on each joint's seam ring. In the caps `w_cap = min(1/2 + r / h, 1)` with `r` the distance
-//!   from the seam and `h` the adjacent slice's height. At most two influences per vertex.
-//! * [`SkinMode::Slices`]: separate rings (the paper's construction), each bound rigidly (weight 1)
-//!   to its node: the pelvis (`sacrum`), one slice per vertebra, the top cap (top joint). Each slice
-//!   extends past both of its joints into its neighbours by a band of `overlap × (the neighbour's
-//!   height)` (default 0.7) whose rings, at 0.5, 0.8 and 1 of its length, are the body's section
-//!   scaled about its centre by `1 − k (1 − taper)` with `k = 0.05, 0.25, 1` (`BAND_PROFILE`; taper
-//!   default 0.4): nearly full where bending exposes it, well inside the neighbour at its open end. A
-//!   band reaching down never widens into a broader neighbour (it keeps the seam's section). [`coverage`] is the gap criterion: every open end ring of every slice must lie
-//!   strictly inside a nearby slice's solid, posed. With zero overlap it fails at rest (margin 0) and
-//!   opens gaps when bent; with the defaults the built-in rigs keep ≥ 12 mm at every extreme pose.
-//!
-//! # Volume
-//!
-//! With weights `W_j` (the share of joint `j`'s rotation a point gets) varying along the spine, a small
-//! rotation `θ` changes the volume by `θ ∫ ∇W_j · (ω × r) dV = −θ ∫ W_j'(y) ∫ (ω × r)_y dA dy`. Lateral
-//! bending (ω = z) gives `∫ x dA = 0` (the section is symmetric) and axial rotation (ω ≈ y) gives
-//! almost nothing: both keep the volume (≤ 0.22 % at the extremes). Flexion (ω = x) gives the *hinge
-//! term* `ΔV ≈ −Σ_j Δθ_j ∫ (z − z_axis_j) dA_j` (Δθ_j the flexion from rest in radians, the integral the
-//! first moment of the section at joint `j` about its axis), whatever the blending: the flexion axes
-//! lie at the spine, about 5 cm behind the section's centroid, so the front of the bent torso overlaps
-//! itself (flexion) or opens (extension), as the rigid slices do. With every joint at its flexion limit
-//! this is −10.5…−13.4 % (+5.0…+6.3 % at the extension limits); the integration tests check the
-//! measured change against this term.
+//! The torso (the paper's "Design for a new torso"): one contoured slice per vertebra on the spine, a
+//! shoulder/neck cap on the top joint and a pelvis cap on the sacrum, skinned to the skeleton either as
+//! one closed surface ([`SkinMode::Smooth`], at most two influences, weights summing to 1) or as the
+//! paper's rigid, overlapping rings ([`SkinMode::Slices`]). Sections are two-sided superellipses sized from
+//! the rig's anthropometry; the shape table, the weights and the volume analysis are in ARCHITECTURE.md
+//! ("Torso").
 
 use glam::{DAffine3, DVec3, Vec3};
 

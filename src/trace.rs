@@ -1,5 +1,5 @@
 //! Site traces: the world paths of the head site and chosen joints while a clip plays (the paper's
-//! Figures 7–14 draw them), written as CSV or as an SVG with a side view (z–y) and a front view (x–y).
+//! Figures 7–14 draw them), written as CSV or as an SVG with a side view (z–y), a front view (x–y) and a top view (z–x).
 //! Positions come from forward kinematics (`Skeleton::pose_world`) of every frame; metres, glTF axes
 //! (+Y up, the figure faces +Z, +X to the figure's left).
 

@@ -28,7 +28,8 @@ def cli(*args, check=True):
 def sentences(message):
     """The problem sentences of an error message, without its location (`spinerig:`, `command line:`)
     and without the name of the argument each one is about (`from_` here, `--from` on the CLI)."""
-    body = message.strip().splitlines()[-1].split(": ", 1)[1]
+    line = message.strip().splitlines()[-1]
+    body = line.removeprefix("error: ").split(": ", 1)[1]
     body = re.sub(r"^\d+ problems: ", "", body)
     return [re.sub(r"^`[^`]*` ", "", p) for p in re.split(r"; (?=`)", body)]
 

@@ -14,7 +14,7 @@ pub struct BendCli {
     target: Angles,
     #[command(flatten)]
     solve: SolveArgs,
-    /// Print the contract's JSON (target, sum, reached, joints) instead of a table.
+    /// Print the pose JSON (target, sum, reached, joints) instead of a table.
     #[arg(long)]
     json: bool,
 }

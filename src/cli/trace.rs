@@ -24,7 +24,7 @@ pub struct TraceCli {
     /// A site to trace: `head`, `sacrum` or a joint name or index; may be repeated (default: head).
     #[arg(long = "site", value_name = "head|J")]
     pub sites: Vec<String>,
-    /// Output file: .svg (side and front views) or .csv (time,site,x,y,z).
+    /// Output file: .svg (side, front and top views) or .csv (time,site,x,y,z).
     #[arg(short = 'o', long = "output", value_name = "FILE", required = true)]
     pub output: PathBuf,
 }

@@ -1,6 +1,6 @@
 //! glTF 2.0 writer (`.glb`, or `.gltf` with a `.bin` beside it), built on `gltf-json`.
 //!
-//! The document follows the contract: nodes `sacrum` (root, the skin's root joint), the joints from
+//! The document follows ARCHITECTURE.md ("Conventions"): nodes `sacrum` (root, the skin's root joint), the joints from
 //! `L5_S1` up to the top joint, the `head` end site, and a `torso` mesh node at the scene root with no
 //! transform; one skin whose joints are `sacrum` and every joint node in skeleton order (so the
 //! torso's `JOINTS_0` values are skeleton node indices), with inverse bind matrices = inverse rest-pose
@@ -552,7 +552,7 @@ fn write_section(w: &mut impl Write, asset: &Asset, section: Section) -> io::Res
 }
 
 /// Writes rig joint `j`'s keys of `anim`: unit quaternions (x, y, z, w), each flipped if needed so that
-/// its dot product with the previous key is ≥ 0 (the contract's sign continuity, enforced here).
+/// its dot product with the previous key is ≥ 0 (sign continuity, enforced here).
 fn write_channel(w: &mut impl Write, anim: &Animation, j: usize) -> io::Result<()> {
     // Converted into a block of bytes first, then written at once: one `write_all` per channel
     // instead of four per key.

@@ -1,6 +1,6 @@
 //! USD text stage (`.usda`, UsdSkel) writer, written by spinerig itself (no USD library at build time).
 //!
-//! Layout (the contract's USD section):
+//! Layout (ARCHITECTURE.md, "Conventions"):
 //!
 //! ```text
 //! /spinerig                SkelRoot (the stage's defaultPrim); spinerig:rig, spinerig:fps (= timeCodesPerSecond)

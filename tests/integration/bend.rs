@@ -283,7 +283,7 @@ fn cli_bend_table_and_json_agree_and_chain() {
     assert!(table.contains("C7_T1") && table.contains("L5_S1") && table.contains("sum"));
     let json = run_ok(&["bend", "--target", "-52,58,-7", "--rig", "male-95", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!(v["joints"].as_array().unwrap().len(), 18);
+    assert_eq!(v["joints"].as_array().unwrap().len(), Rig::builtin("male-95").unwrap().len());
     assert_eq!(v["reached"]["axial"], true);
     let sum: f64 = v["joints"].as_array().unwrap().iter().map(|j| j["flexion"].as_f64().unwrap()).sum();
     assert!((sum + 52.0).abs() < 1e-9);
@@ -367,8 +367,14 @@ fn rig_files_are_validated_with_file_joint_and_field() {
     let err = run_err(&["rig", "show", "--rig", write("missing.json", v.to_string()).to_str().unwrap()]);
     assert!(err.contains("disk_height"), "{err}");
 
-    let err = run_err(&["rig", "show", "--rig", write("huge.json", rig.to_json().replace("\"disk_height\": 0.0", "\"disk_height\": 1e999")).to_str().unwrap()]);
-    assert!(err.contains("huge.json"), "{err}");
+    // A number too large for f64 in place of joint 7's disk height.
+    let text = rig.to_json();
+    let joint = text.find(&format!("\"name\": \"{}\"", rig.joints[7].name)).unwrap();
+    let value = joint + text[joint..].find("\"disk_height\": ").unwrap() + "\"disk_height\": ".len();
+    let end = value + text[value..].find([',', '\n']).unwrap();
+    let huge = format!("{}1e999{}", &text[..value], &text[end..]);
+    let err = run_err(&["rig", "show", "--rig", write("huge.json", huge).to_str().unwrap()]);
+    assert!(err.contains("huge.json") && err.contains("joints[7].disk_height") && err.contains("out of range"), "{err}");
 }
 
 #[test]
@@ -376,12 +382,11 @@ fn builtin_rigs_load_and_differ_in_size() {
     let show = run_ok(&["rig", "show", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&show).unwrap();
     assert_eq!(v["name"], "adult-average");
-    assert_eq!(v["joints"].as_array().unwrap().len(), 18);
     assert!(v["joints"][0]["limits"]["flexion"].is_array());
     let names: Vec<&str> = v["joints"].as_array().unwrap().iter().map(|j| j["name"].as_str().unwrap()).collect();
-    assert_eq!(names[0], "C7_T1");
-    assert_eq!(names[12], "T12_L1");
-    assert_eq!(names[17], "L5_S1");
+    let default = Rig::default_rig();
+    let want: Vec<&str> = default.joints.iter().map(|j| j.name.as_str()).collect();
+    assert_eq!(names, want);
     let m = Rig::builtin("male-95").unwrap();
     let f = Rig::builtin("female-5").unwrap();
     assert!(m.anthropometry.stature > f.anthropometry.stature);

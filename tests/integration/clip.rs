@@ -1,7 +1,9 @@
-//! Clips (issue 4): loading and validation through the CLI, baking at library level, traces and the
+//! Clips: loading and validation through the CLI, baking at library level, traces and the
 //! roll clip's figure-eight.
 
 use std::path::{Path, PathBuf};
+
+use tempfile::TempDir;
 
 use spinerig::clip::{self, BUILTIN_CLIPS, Clip, Length};
 use spinerig::pose::{rotation_angles, sums};
@@ -10,14 +12,13 @@ use spinerig::{Dof, Rig};
 
 use crate::common::{run, run_err, run_ok};
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("spinerig-clip-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
+/// `name` in the test's own temporary folder (removed when `dir` drops).
+fn tmp(dir: &TempDir, name: &str) -> PathBuf {
+    dir.path().join(name)
 }
 
-fn write(name: &str, text: &str) -> PathBuf {
-    let p = tmp(name);
+fn write(dir: &TempDir, name: &str, text: &str) -> PathBuf {
+    let p = tmp(dir, name);
     std::fs::write(&p, text).unwrap();
     p
 }
@@ -31,6 +32,8 @@ fn every_builtin_bakes_on_every_rig_with_sums_equal_to_targets() {
             let a = clip::bake(&rig, &c, 30, Length::Cycles(1), &mut |_, _| {}).unwrap();
             assert_eq!(a.name, name);
             assert_eq!(a.joints, rig.joints.len());
+            assert_eq!(a.frames(), (c.cycle() * 30.0).round() as usize + 1);
+            assert_eq!(a.rotations.len(), a.frames() * rig.joints.len());
             for k in 0..a.frames() {
                 let angles: Vec<_> = a.frame(k).iter().map(|q| rotation_angles(q.as_dquat())).collect();
                 let s = sums(&angles);
@@ -53,9 +56,10 @@ fn the_shipped_clip_files_are_the_builtins() {
 
 #[test]
 fn a_copied_and_edited_clip_file_loads_by_path() {
+    let dir = tempfile::tempdir().unwrap();
     let text = spinerig::clip::builtin_text("breathing").unwrap().replace("\"flexion\": -6.0", "\"flexion\": -8.0");
     assert!(text.contains("-8.0"));
-    let p = write("deep-breath.json", &text);
+    let p = write(&dir, "deep-breath.json", &text);
     let c = Clip::resolve(p.to_str().unwrap()).unwrap();
     let rig = Rig::default_rig();
     let a = clip::bake(&rig, &c, 10, Length::Cycles(1), &mut |_, _| {}).unwrap();
@@ -72,7 +76,7 @@ fn a_long_bake_holds_one_quaternion_per_joint_frame() {
     let a = clip::bake(&rig, &c, 60, Length::Duration(600.0), &mut |d, t| last = (d, t)).unwrap();
     assert_eq!(a.frames(), 36_001);
     assert_eq!(last, (36_001, 36_001));
-    assert_eq!(a.rotations.len(), 36_001 * 18);
+    assert_eq!(a.rotations.len(), 36_001 * rig.len());
     assert!(a.rotations.capacity() == a.rotations.len(), "no over-allocation");
     // The cycle repeats: frames 300 (5 s) and 36 000 (600 s) are frame 0 (rest) again.
     for k in [300, 36_000] {
@@ -84,6 +88,7 @@ fn a_long_bake_holds_one_quaternion_per_joint_frame() {
 
 #[test]
 fn bad_clip_files_fail_with_one_sentence_naming_key_and_field_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
     let cases = [
         ("times.json", r#"{"keys":[{"time":1,"moves":[{"offset":{"flexion":1}}]},{"time":0.5,"moves":[{"offset":{"flexion":1}}]}]}"#, "keys[1].time"),
         ("joint.json", r#"{"keys":[{"time":1,"moves":[{"initiator":"T99_T100","offset":{"flexion":1}}]}]}"#, "keys[0].moves[0].initiator"),
@@ -94,8 +99,8 @@ fn bad_clip_files_fail_with_one_sentence_naming_key_and_field_and_write_nothing(
         ("fps.json", r#"{"fps":0,"keys":[{"time":1,"moves":[{"offset":{"flexion":1}}]}]}"#, "fps"),
     ];
     for (name, text, field) in cases {
-        let p = write(name, text);
-        let out = tmp(&format!("{name}.glb"));
+        let p = write(&dir, name, text);
+        let out = tmp(&dir, &format!("{name}.glb"));
         let _ = std::fs::remove_file(&out);
         let err = run_err(&["bake", p.to_str().unwrap(), "-o", out.to_str().unwrap()]);
         assert!(err.contains(name), "{err}");
@@ -103,7 +108,7 @@ fn bad_clip_files_fail_with_one_sentence_naming_key_and_field_and_write_nothing(
         assert_eq!(err.trim().lines().count(), 1, "{err}");
         assert!(!out.exists(), "{name}: an output file was written");
         // trace validates the same way.
-        let svg = tmp(&format!("{name}.svg"));
+        let svg = tmp(&dir, &format!("{name}.svg"));
         run_err(&["trace", p.to_str().unwrap(), "-o", svg.to_str().unwrap()]);
         assert!(!svg.exists());
     }
@@ -111,7 +116,8 @@ fn bad_clip_files_fail_with_one_sentence_naming_key_and_field_and_write_nothing(
 
 #[test]
 fn bake_rejects_bad_arguments_before_any_work() {
-    let out = tmp("args.glb");
+    let dir = tempfile::tempdir().unwrap();
+    let out = tmp(&dir, "args.glb");
     for args in [
         vec!["bake", "nosuchclip", "-o"],
         vec!["bake", "breathing", "--fps", "0", "-o"],
@@ -125,13 +131,14 @@ fn bake_rejects_bad_arguments_before_any_work() {
         assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
         assert!(!out.exists());
     }
-    let err = run_err(&["bake", "breathing", "-o", tmp("x.obj").to_str().unwrap()]);
+    let err = run_err(&["bake", "breathing", "-o", tmp(&dir, "x.obj").to_str().unwrap()]);
     assert!(err.contains(".glb"), "{err}");
 }
 
 /// The head's side-view path of the roll clip, from the CSV `spinerig trace` writes.
 fn roll_head_side_path(rig: &str) -> Vec<[f64; 2]> {
-    let csv = tmp(&format!("roll-{rig}.csv"));
+    let dir = tempfile::tempdir().unwrap();
+    let csv = tmp(&dir, &format!("roll-{rig}.csv"));
     run_ok(&["trace", "roll", "--rig", rig, "-o", csv.to_str().unwrap()]);
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
@@ -167,9 +174,10 @@ fn the_roll_draws_a_figure_eight_with_the_head() {
 
 #[test]
 fn a_plain_forward_and_back_roll_is_not_counted_as_crossing() {
+    let dir = tempfile::tempdir().unwrap();
     // Zero interpolation "yes" and one initiator: out and back on (nearly) the same path.
-    let p = write("nod.json", r#"{"keys":[{"time":1,"moves":[{"offset":{"flexion":40}}]},{"time":2,"moves":[{"offset":{"flexion":0}}]}]}"#);
-    let csv = tmp("nod.csv");
+    let p = write(&dir, "nod.json", r#"{"keys":[{"time":1,"moves":[{"offset":{"flexion":40}}]},{"time":2,"moves":[{"offset":{"flexion":0}}]}]}"#);
+    let csv = tmp(&dir, "nod.csv");
     run_ok(&["trace", p.to_str().unwrap(), "-o", csv.to_str().unwrap()]);
     let text = std::fs::read_to_string(&csv).unwrap();
     let path: Vec<[f64; 2]> = text.lines().skip(1).map(|l| l.split(',').collect::<Vec<_>>()).map(|f| [f[4].parse().unwrap(), f[3].parse().unwrap()]).collect();
@@ -179,7 +187,8 @@ fn a_plain_forward_and_back_roll_is_not_counted_as_crossing() {
 
 #[test]
 fn trace_writes_csv_rows_per_site_and_an_svg_with_views_axes_and_legend() {
-    let csv = tmp("circle.csv");
+    let dir = tempfile::tempdir().unwrap();
+    let csv = tmp(&dir, "circle.csv");
     run_ok(&["trace", "circle", "--fps", "10", "--site", "head", "--site", "T6_T7", "--site", "12", "-o", csv.to_str().unwrap()]);
     let text = std::fs::read_to_string(&csv).unwrap();
     let rows: Vec<&str> = text.lines().collect();
@@ -192,7 +201,7 @@ fn trace_writes_csv_rows_per_site_and_an_svg_with_views_axes_and_legend() {
     let head = skel.pose_world(&rig.rest_pose())[skel.head()].translation;
     let f: Vec<f64> = rows[1].split(',').skip(2).map(|v| v.parse().unwrap()).collect();
     assert!((f[0] - head.x).abs() < 1e-6 && (f[1] - head.y).abs() < 1e-6 && (f[2] - head.z).abs() < 1e-6);
-    let svg = tmp("circle.svg");
+    let svg = tmp(&dir, "circle.svg");
     run_ok(&["trace", "circle", "--site", "head", "--site", "T6_T7", "-o", svg.to_str().unwrap()]);
     let s = std::fs::read_to_string(&svg).unwrap();
     for want in ["<svg", "side view", "front view", "z (m), forward", "x (m), figure's left", "y (m), up", "path of head", "path of T6_T7", "<polyline"] {
@@ -200,7 +209,7 @@ fn trace_writes_csv_rows_per_site_and_an_svg_with_views_axes_and_legend() {
     }
     let err = run_err(&["trace", "circle", "--site", "nope", "-o", svg.to_str().unwrap()]);
     assert!(err.contains("--site") && err.contains("nope"), "{err}");
-    let err = run_err(&["trace", "circle", "-o", tmp("x.png").to_str().unwrap()]);
+    let err = run_err(&["trace", "circle", "-o", tmp(&dir, "x.png").to_str().unwrap()]);
     assert!(err.contains(".svg"), "{err}");
 }
 
@@ -266,9 +275,10 @@ fn decode_animations(path: &Path, rig: &Rig) -> Vec<Decoded> {
 
 #[test]
 fn three_clips_bake_into_one_glb_whose_keys_sum_to_the_extras_targets() {
+    let dir = tempfile::tempdir().unwrap();
     for rname in ["adult-average", "female-5"] {
         let rig = Rig::builtin(rname).unwrap();
-        let path = tmp(&format!("clips-{rname}.glb"));
+        let path = tmp(&dir, &format!("clips-{rname}.glb"));
         run_ok(&["bake", "breathing", "roll", "circle", "--rig", rname, "--fps", "24", "--quiet", "-o", path.to_str().unwrap()]);
         let anims = decode_animations(&path, &rig);
         let names: Vec<&str> = anims.iter().map(|a| a.0.as_str()).collect();
@@ -297,14 +307,15 @@ fn three_clips_bake_into_one_glb_whose_keys_sum_to_the_extras_targets() {
 
 #[test]
 fn cycles_and_duration_lengthen_the_written_animation() {
+    let dir = tempfile::tempdir().unwrap();
     let rig = Rig::default_rig();
-    let p = tmp("cycles.glb");
+    let p = tmp(&dir, "cycles.glb");
     run_ok(&["bake", "breathing", "--cycles", "3", "--fps", "10", "--quiet", "-o", p.to_str().unwrap()]);
     assert_eq!(decode_animations(&p, &rig)[0].1.len(), 151);
     run_ok(&["bake", "breathing", "--duration", "7.5", "--fps", "10", "--quiet", "-o", p.to_str().unwrap()]);
     assert_eq!(decode_animations(&p, &rig)[0].1.len(), 76);
-    let g = tmp("cycles.gltf");
-    let u = tmp("cycles.usda");
+    let g = tmp(&dir, "cycles.gltf");
+    let u = tmp(&dir, "cycles.usda");
     run_ok(&["bake", "circle", "--quiet", "-o", g.to_str().unwrap(), "-o", u.to_str().unwrap()]);
     assert_eq!(decode_animations(&g, &rig)[0].1.len(), 181);
     let usda = std::fs::read_to_string(&u).unwrap();

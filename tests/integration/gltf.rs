@@ -1,4 +1,4 @@
-//! The glTF writer: re-parse what it writes with the `gltf` crate and check the contract (names,
+//! The glTF writer: re-parse what it writes with the `gltf` crate and check the documented layout (names,
 //! hierarchy, skin, inverse binds, pose angles and sums, animations, extras), whole-or-nothing output,
 //! streaming of long clips, and the `spinerig pose` command.
 
@@ -102,7 +102,7 @@ fn close(a: DAffine3, b: DAffine3, tol: f64) -> bool {
 }
 
 #[test]
-fn static_pose_reparses_with_the_contract_layout() {
+fn static_pose_reparses_with_the_documented_layout() {
     for name in RIGS {
         let a = asset(name, Some(FIGURE1));
         let bytes = glb(&a);
@@ -436,10 +436,16 @@ fn inconsistent_assets_are_errors_naming_the_field() {
     b.torso.joints[0] = [99, 0, 0, 0];
     assert!(write_glb(Vec::new(), &b).unwrap_err().to_string().contains("torso.joints[0][0]"));
     let mut b = a.clone();
-    b.animations.push(Animation { name: "empty".into(), fps: 30, targets: vec![], rotations: vec![], joints: 18 });
+    b.animations.push(Animation { name: "empty".into(), fps: 30, targets: vec![], rotations: vec![], joints: b.rig.len() });
     assert!(write_glb(Vec::new(), &b).unwrap_err().to_string().contains("no keys"));
     let mut b = a.clone();
-    b.animations.push(Animation { name: "short".into(), fps: 30, targets: vec![Angles::ZERO; 2], rotations: vec![DQuat::IDENTITY.as_quat(); 3], joints: 18 });
+    b.animations.push(Animation {
+        name: "short".into(),
+        fps: 30,
+        targets: vec![Angles::ZERO; 2],
+        rotations: vec![DQuat::IDENTITY.as_quat(); 3],
+        joints: b.rig.len(),
+    });
     assert!(write_glb(Vec::new(), &b).unwrap_err().to_string().contains("short"));
 }
 

@@ -1,4 +1,4 @@
-//! The torso mesh and its skinning (issue 3, "Torso"): slices coverage, smooth-surface topology and
+//! The torso mesh and its skinning slices coverage, smooth-surface topology and
 //! volume at the extreme poses, weights, and body dimensions per rig.
 
 use std::collections::HashMap;
@@ -271,7 +271,12 @@ fn smooth_asset_with_correctives_keeps_its_volume_at_the_extreme_poses() {
         let b = bind(&rig, &asset.skeleton);
         let v0 = torso::volume(&asset.torso.positions, &asset.torso.indices);
         let mut plain_worst: f64 = 0.0;
-        for (pose_name, pose) in extreme_poses(&rig) {
+        let mut poses = extreme_poses(&rig);
+        for t in [[-52.0, 58.0, -7.0], [18.0, 108.0, -68.0], [85.0, 0.0, 0.0]] {
+            let b = spinerig::bend(&rig, &rig.rest_pose(), &spinerig::BendParams::new(rig.len(), spinerig::Angles::from_array(t))).unwrap();
+            poses.push((format!("bend {t:?}"), b.joints));
+        }
+        for (pose_name, pose) in poses {
             let world = asset.skeleton.pose_world(&pose);
             let mut mesh = asset.torso.clone();
             mesh.positions = spinerig::corrective::apply(&asset.torso.positions, &asset.morphs, &asset.morph_weights(&pose));

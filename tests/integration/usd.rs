@@ -220,7 +220,7 @@ fn stream_and_file_writers_agree_and_are_deterministic() {
 }
 
 #[test]
-fn layout_follows_the_contract() {
+fn layout_follows_the_documented_conventions() {
     let text = usda_text(&small_asset(true), "x").unwrap();
     for needle in [
         "defaultPrim = \"spinerig\"",
