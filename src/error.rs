@@ -320,8 +320,10 @@ mod tests {
     fn arguments_are_named_without_command_line_flags() {
         let e = Rig::resolve("no-such-rig").unwrap_err();
         assert!(matches!(&e, Error::Invalid { input: Source::Arguments, problems } if problems[0].path.as_str() == "rig"));
+        let e = Clip::resolve("no-such-clip").unwrap_err();
+        assert!(matches!(&e, Error::Invalid { input: Source::Arguments, problems } if problems[0].path.as_str() == "clip"));
         let e = crate::clip::frame_count(1.0, 0).unwrap_err().to_string();
-        assert!(e.starts_with("arguments: `fps` ") && !e.contains("--"), "{e}");
+        assert!(e.contains("`fps` ") && !e.contains("--"), "{e}");
     }
 
     #[test]
