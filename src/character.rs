@@ -13,24 +13,9 @@ use crate::retarget::{NodeTree, Retargeted, SpineChain, Trs};
 use crate::torso::TorsoMesh;
 
 /// Hips names, most specific first (compared after [`normalize`]).
-const HIPS_NAMES: &[&str] = &[
-    "hips",
-    "hip",
-    "pelvis",
-    "jbipchips",
-    "defspine",
-    "defhips",
-    "root",
-];
+const HIPS_NAMES: &[&str] = &["hips", "hip", "pelvis", "jbipchips", "defspine", "defhips", "root"];
 /// Neck names (the lowest neck bone), compared after [`normalize`].
-const NECK_NAMES: &[&str] = &[
-    "neck",
-    "neck01",
-    "neck1",
-    "jbipcneck",
-    "defspine004",
-    "defneck",
-];
+const NECK_NAMES: &[&str] = &["neck", "neck01", "neck1", "jbipcneck", "defspine004", "defneck"];
 
 /// glTF component types and buffer-view targets.
 const FLOAT: u32 = 5126;
@@ -57,10 +42,7 @@ pub struct GltfFile {
 /// `defspine004`).
 pub fn normalize(name: &str) -> String {
     let tail = name.rsplit([':', '|']).next().unwrap_or(name);
-    tail.chars()
-        .filter(|c| c.is_ascii_alphanumeric())
-        .map(|c| c.to_ascii_lowercase())
-        .collect()
+    tail.chars().filter(|c| c.is_ascii_alphanumeric()).map(|c| c.to_ascii_lowercase()).collect()
 }
 
 fn bad(file: &str, field: impl Into<String>, problem: impl Into<String>) -> Error {
@@ -101,43 +83,21 @@ impl GltfFile {
     /// are gathered into the one binary buffer, so the result writes as a self-contained `.glb`).
     pub fn read(path: &Path) -> Result<GltfFile> {
         let source = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|error| Error::Io {
-            path: path.into(),
-            action: "reading",
-            error,
-        })?;
+        let bytes = std::fs::read(path).map_err(|error| Error::Io { path: path.into(), action: "reading", error })?;
         GltfFile::from_bytes(&bytes, &source, path.parent())
     }
 
     /// [`GltfFile::read`] from bytes; `dir` resolves relative URIs of a `.gltf`.
     pub fn from_bytes(bytes: &[u8], source: &str, dir: Option<&Path>) -> Result<GltfFile> {
-        let not_gltf = |why: String| {
-            bad(
-                source,
-                "(file)",
-                format!(
-                    "is not a glTF 2.0 file ({why}); export the character from your tool as glTF binary (.glb)"
-                ),
-            )
-        };
+        let not_gltf =
+            |why: String| bad(source, "(file)", format!("is not a glTF 2.0 file ({why}); export the character from your tool as glTF binary (.glb)"));
         let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| not_gltf(e.to_string()))?;
         let is_glb = bytes.starts_with(b"glTF");
-        let json_bytes: Vec<u8> = if is_glb {
-            gltf::binary::Glb::from_slice(bytes)
-                .map_err(|e| not_gltf(e.to_string()))?
-                .json
-                .into_owned()
-        } else {
-            bytes.to_vec()
-        };
-        let mut json: Value =
-            serde_json::from_slice(&json_bytes).map_err(|e| not_gltf(e.to_string()))?;
+        let json_bytes: Vec<u8> =
+            if is_glb { gltf::binary::Glb::from_slice(bytes).map_err(|e| not_gltf(e.to_string()))?.json.into_owned() } else { bytes.to_vec() };
+        let mut json: Value = serde_json::from_slice(&json_bytes).map_err(|e| not_gltf(e.to_string()))?;
         let mut bin = gltf.blob.clone().unwrap_or_default();
-        if !is_glb
-            || json["buffers"]
-                .as_array()
-                .is_some_and(|b| b.iter().skip(1).any(|x| x.get("uri").is_some()))
-        {
+        if !is_glb || json["buffers"].as_array().is_some_and(|b| b.iter().skip(1).any(|x| x.get("uri").is_some())) {
             Self::gather(&mut json, &mut bin, source, dir, is_glb)?;
         }
         let doc = &gltf.document;
@@ -158,49 +118,23 @@ impl GltfFile {
                 parents[c.index()] = Some(i);
             }
         }
-        Ok(GltfFile {
-            source: source.to_string(),
-            json,
-            bin,
-            tree: NodeTree {
-                names,
-                parents,
-                rest,
-            },
-        })
+        Ok(GltfFile { source: source.to_string(), json, bin, tree: NodeTree { names, parents, rest } })
     }
 
     /// Moves every buffer and image that lives outside the document into buffer 0.
-    fn gather(
-        json: &mut Value,
-        bin: &mut Vec<u8>,
-        source: &str,
-        dir: Option<&Path>,
-        is_glb: bool,
-    ) -> Result<()> {
+    fn gather(json: &mut Value, bin: &mut Vec<u8>, source: &str, dir: Option<&Path>, is_glb: bool) -> Result<()> {
         let load = |uri: &str, field: String| -> Result<Vec<u8>> {
             if let Some(rest) = uri.strip_prefix("data:") {
-                let (_, data) = rest.split_once(";base64,").ok_or_else(|| {
-                    bad(source, field.clone(), "is a data URI that is not base64")
-                })?;
-                return decode_base64(data)
-                    .ok_or_else(|| bad(source, field, "is a data URI with invalid base64"));
+                let (_, data) = rest.split_once(";base64,").ok_or_else(|| bad(source, field.clone(), "is a data URI that is not base64"))?;
+                return decode_base64(data).ok_or_else(|| bad(source, field, "is a data URI with invalid base64"));
             }
             let decoded = percent_decode(uri);
             let p = dir.unwrap_or(Path::new(".")).join(&decoded);
-            std::fs::read(&p).map_err(|error| Error::Io {
-                path: p,
-                action: "reading (a file the glTF refers to)",
-                error,
-            })
+            std::fs::read(&p).map_err(|error| Error::Io { path: p, action: "reading (a file the glTF refers to)", error })
         };
         let buffers = json["buffers"].as_array().cloned().unwrap_or_default();
         let mut base = Vec::with_capacity(buffers.len());
-        let mut merged = if is_glb {
-            std::mem::take(bin)
-        } else {
-            Vec::new()
-        };
+        let mut merged = if is_glb { std::mem::take(bin) } else { Vec::new() };
         for (i, b) in buffers.iter().enumerate() {
             if is_glb && i == 0 {
                 base.push(0u64);
@@ -208,13 +142,7 @@ impl GltfFile {
             }
             pad4(&mut merged);
             base.push(merged.len() as u64);
-            let uri = b["uri"].as_str().ok_or_else(|| {
-                bad(
-                    source,
-                    format!("buffers[{i}].uri"),
-                    "is missing; a .gltf buffer needs a uri",
-                )
-            })?;
+            let uri = b["uri"].as_str().ok_or_else(|| bad(source, format!("buffers[{i}].uri"), "is missing; a .gltf buffer needs a uri"))?;
             merged.extend(load(uri, format!("buffers[{i}].uri"))?);
         }
         if let Some(views) = json["bufferViews"].as_array_mut() {
@@ -233,11 +161,7 @@ impl GltfFile {
                 continue;
             };
             let data = load(uri, format!("images[{i}].uri"))?;
-            let mime = if data.starts_with(&[0x89, b'P', b'N', b'G']) {
-                "image/png"
-            } else {
-                "image/jpeg"
-            };
+            let mime = if data.starts_with(&[0x89, b'P', b'N', b'G']) { "image/png" } else { "image/jpeg" };
             let view = push_view(json, bin, &data, None);
             let im = &mut json["images"][i];
             im.as_object_mut().unwrap().remove("uri");
@@ -250,13 +174,9 @@ impl GltfFile {
 
     /// Whether a node is a joint of some skin.
     fn is_joint(&self, i: usize) -> bool {
-        self.json["skins"].as_array().is_some_and(|skins| {
-            skins.iter().any(|s| {
-                s["joints"]
-                    .as_array()
-                    .is_some_and(|j| j.iter().any(|x| x.as_u64() == Some(i as u64)))
-            })
-        })
+        self.json["skins"]
+            .as_array()
+            .is_some_and(|skins| skins.iter().any(|s| s["joints"].as_array().is_some_and(|j| j.iter().any(|x| x.as_u64() == Some(i as u64)))))
     }
 
     /// The node path from `hips` up to `neck` as a chain (spine = the nodes strictly between).
@@ -277,9 +197,7 @@ impl GltfFile {
     /// The node named `name` (exactly, else ignoring case).
     pub fn node(&self, name: &str) -> Option<usize> {
         let n = &self.tree.names;
-        n.iter()
-            .position(|x| x == name)
-            .or_else(|| n.iter().position(|x| x.eq_ignore_ascii_case(name)))
+        n.iter().position(|x| x == name).or_else(|| n.iter().position(|x| x.eq_ignore_ascii_case(name)))
     }
 
     /// Finds the spine chain from the hips to the neck. `explicit` names it instead: the hips and the
@@ -294,27 +212,23 @@ impl GltfFile {
             for n in names {
                 let i = self.node(n).ok_or_else(|| {
                     let some: Vec<&str> = self.tree.names.iter().filter(|s| !s.is_empty()).take(8).map(String::as_str).collect();
-                    bad(src, "spine", format!("names bone `{n}`, which is not a node of the file (nodes include: {}); name the bones as the file does", some.join(", ")))
+                    bad(
+                        src,
+                        "spine",
+                        format!("names bone `{n}`, which is not a node of the file (nodes include: {}); name the bones as the file does", some.join(", ")),
+                    )
                 })?;
                 nodes.push(i);
             }
             if nodes.len() < 2 {
-                return Err(bad(
-                    src,
-                    "spine",
-                    "needs at least the hips and the neck, bottom to top",
-                ));
+                return Err(bad(src, "spine", "needs at least the hips and the neck, bottom to top"));
             }
             let chain = if nodes.len() == 2 {
                 self.chain_between(nodes[0], nodes[1]).ok_or_else(|| {
                     bad(src, "spine", format!("`{}` is not below `{}` with a bone between them; give the hips first, the neck last", names[1], names[0]))
                 })?
             } else {
-                SpineChain {
-                    hips: nodes[0],
-                    spine: nodes[1..nodes.len() - 1].to_vec(),
-                    neck: *nodes.last().unwrap(),
-                }
+                SpineChain { hips: nodes[0], spine: nodes[1..nodes.len() - 1].to_vec(), neck: *nodes.last().unwrap() }
             };
             chain.check(&self.tree, src)?;
             return Ok(chain);
@@ -323,20 +237,10 @@ impl GltfFile {
         let vrm1 = &self.json["extensions"]["VRMC_vrm"]["humanoid"]["humanBones"];
         let vrm1_node = |b: &str| vrm1[b]["node"].as_u64().map(|x| x as usize);
         let vrm0 = self.json["extensions"]["VRM"]["humanoid"]["humanBones"].as_array();
-        let vrm0_node = |b: &str| {
-            vrm0.and_then(|a| a.iter().find(|x| x["bone"] == b))
-                .and_then(|x| x["node"].as_u64())
-                .map(|x| x as usize)
-        };
-        for (hips, neck, what) in [
-            (vrm1_node("hips"), vrm1_node("neck"), "VRMC_vrm"),
-            (vrm0_node("hips"), vrm0_node("neck"), "VRM"),
-        ] {
+        let vrm0_node = |b: &str| vrm0.and_then(|a| a.iter().find(|x| x["bone"] == b)).and_then(|x| x["node"].as_u64()).map(|x| x as usize);
+        for (hips, neck, what) in [(vrm1_node("hips"), vrm1_node("neck"), "VRMC_vrm"), (vrm0_node("hips"), vrm0_node("neck"), "VRM")] {
             if let (Some(h), Some(n)) = (hips, neck) {
-                if let Some(c) = (h < self.tree.names.len() && n < self.tree.names.len())
-                    .then(|| self.chain_between(h, n))
-                    .flatten()
-                {
+                if let Some(c) = (h < self.tree.names.len() && n < self.tree.names.len()).then(|| self.chain_between(h, n)).flatten() {
                     return Ok(c);
                 }
                 return Err(bad(
@@ -375,21 +279,12 @@ impl GltfFile {
             hips.len(),
             necks.len()
         );
-        Err(bad(
-            src,
-            "spine",
-            format!(
-                "has no recognisable spine chain ({looked}); name the bones from the hips to the neck explicitly"
-            ),
-        ))
+        Err(bad(src, "spine", format!("has no recognisable spine chain ({looked}); name the bones from the hips to the neck explicitly")))
     }
 
     /// Whether the file has a skinned mesh (a mesh node with a skin).
     pub fn is_skinned(&self) -> bool {
-        self.json["nodes"].as_array().is_some_and(|n| {
-            n.iter()
-                .any(|x| x.get("mesh").is_some() && x.get("skin").is_some())
-        })
+        self.json["nodes"].as_array().is_some_and(|n| n.iter().any(|x| x.get("mesh").is_some() && x.get("skin").is_some()))
     }
 
     /// Appends a retargeted clip as a new animation: one LINEAR rotation channel per driven node,
@@ -397,38 +292,21 @@ impl GltfFile {
     /// holding the fps, the vertebral targets per key (degrees) and the grouping.
     pub fn add_retargeted(&mut self, r: &Retargeted, groups: &[(String, Vec<String>)]) {
         let frames = r.frames();
-        let times: Vec<f32> = (0..frames)
-            .map(|k| (k as f64 / r.fps as f64) as f32)
-            .collect();
+        let times: Vec<f32> = (0..frames).map(|k| (k as f64 / r.fps as f64) as f32).collect();
         let tview = push_view(&mut self.json, &mut self.bin, &f32_bytes(&times), None);
-        let tacc = push_accessor(
-            &mut self.json,
-            tview,
-            FLOAT,
-            frames,
-            "SCALAR",
-            Some((vec![times[0] as f64], vec![*times.last().unwrap() as f64])),
-        );
+        let tacc = push_accessor(&mut self.json, tview, FLOAT, frames, "SCALAR", Some((vec![times[0] as f64], vec![*times.last().unwrap() as f64])));
         let nn = r.nodes.len();
         let mut channels = Vec::new();
         let mut samplers = Vec::new();
         for (i, &node) in r.nodes.iter().enumerate() {
-            let qs: Vec<f32> = (0..frames)
-                .flat_map(|k| r.rotations[k * nn + i].to_array())
-                .collect();
+            let qs: Vec<f32> = (0..frames).flat_map(|k| r.rotations[k * nn + i].to_array()).collect();
             let v = push_view(&mut self.json, &mut self.bin, &f32_bytes(&qs), None);
             let a = push_accessor(&mut self.json, v, FLOAT, frames, "VEC4", None);
             samplers.push(json!({"input": tacc, "output": a, "interpolation": "LINEAR"}));
             channels.push(json!({"sampler": i, "target": {"node": node, "path": "rotation"}}));
         }
-        let existing: Vec<String> = self.json["animations"]
-            .as_array()
-            .map(|a| {
-                a.iter()
-                    .filter_map(|x| x["name"].as_str().map(String::from))
-                    .collect()
-            })
-            .unwrap_or_default();
+        let existing: Vec<String> =
+            self.json["animations"].as_array().map(|a| a.iter().filter_map(|x| x["name"].as_str().map(String::from)).collect()).unwrap_or_default();
         let mut name = r.name.clone();
         let mut k = 2;
         while existing.contains(&name) {
@@ -436,10 +314,7 @@ impl GltfFile {
             k += 1;
         }
         let targets: Vec<[f64; 3]> = r.targets.iter().map(|t| t.to_array()).collect();
-        let groups: Vec<Value> = groups
-            .iter()
-            .map(|(b, j)| json!({"bone": b, "joints": j}))
-            .collect();
+        let groups: Vec<Value> = groups.iter().map(|(b, j)| json!({"bone": b, "joints": j})).collect();
         let anim = json!({
             "name": name,
             "channels": channels,
@@ -488,9 +363,7 @@ impl GltfFile {
     /// Writes the document as a `.glb`, whole or not at all.
     pub fn write_glb(&self, path: &Path) -> Result<()> {
         let bytes = self.to_glb();
-        crate::io::write_atomic(path, |w| {
-            w.write_all(&bytes).map_err(crate::io::write_error(path))
-        })
+        crate::io::write_atomic(path, |w| w.write_all(&bytes).map_err(crate::io::write_error(path)))
     }
 
     /// A new document holding `tree` as nodes (one scene of its roots), optionally with a named skinned
@@ -516,20 +389,11 @@ impl GltfFile {
             })
             .collect();
         json["nodes"] = Value::Array(nodes);
-        let mut roots: Vec<usize> = (0..tree.names.len())
-            .filter(|&i| tree.parents[i].is_none())
-            .collect();
+        let mut roots: Vec<usize> = (0..tree.names.len()).filter(|&i| tree.parents[i].is_none()).collect();
         if let Some((mesh_name, m)) = mesh {
             let world = tree.world_rest();
             let joints: Vec<usize> = (0..tree.names.len()).collect();
-            let ibm: Vec<f32> = joints
-                .iter()
-                .flat_map(|&j| {
-                    glam::DMat4::from(world[j].inverse())
-                        .as_mat4()
-                        .to_cols_array()
-                })
-                .collect();
+            let ibm: Vec<f32> = joints.iter().flat_map(|&j| glam::DMat4::from(world[j].inverse()).as_mat4().to_cols_array()).collect();
             let v = push_view(&mut json, &mut bin, &f32_bytes(&ibm), None);
             let ibm_acc = push_accessor(&mut json, v, FLOAT, joints.len(), "MAT4", None);
             let pos: Vec<f32> = m.positions.iter().flat_map(|p| p.to_array()).collect();
@@ -541,26 +405,11 @@ impl GltfFile {
                 }
             }
             let v = push_view(&mut json, &mut bin, &f32_bytes(&pos), Some(ARRAY_BUFFER));
-            let pa = push_accessor(
-                &mut json,
-                v,
-                FLOAT,
-                m.positions.len(),
-                "VEC3",
-                Some((lo.to_vec(), hi.to_vec())),
-            );
-            let nor: Vec<f32> = m
-                .normals
-                .iter()
-                .flat_map(|p| p.normalize_or_zero().to_array())
-                .collect();
+            let pa = push_accessor(&mut json, v, FLOAT, m.positions.len(), "VEC3", Some((lo.to_vec(), hi.to_vec())));
+            let nor: Vec<f32> = m.normals.iter().flat_map(|p| p.normalize_or_zero().to_array()).collect();
             let v = push_view(&mut json, &mut bin, &f32_bytes(&nor), Some(ARRAY_BUFFER));
             let na = push_accessor(&mut json, v, FLOAT, m.normals.len(), "VEC3", None);
-            let jb: Vec<u8> = m
-                .joints
-                .iter()
-                .flat_map(|j| j.iter().flat_map(|x| x.to_le_bytes()))
-                .collect();
+            let jb: Vec<u8> = m.joints.iter().flat_map(|j| j.iter().flat_map(|x| x.to_le_bytes())).collect();
             let v = push_view(&mut json, &mut bin, &jb, Some(ARRAY_BUFFER));
             let ja = push_accessor(&mut json, v, UNSIGNED_SHORT, m.joints.len(), "VEC4", None);
             let wf: Vec<f32> = m.weights.iter().flat_map(|w| w.to_vec()).collect();
@@ -569,19 +418,15 @@ impl GltfFile {
             let ib: Vec<u8> = m.indices.iter().flat_map(|x| x.to_le_bytes()).collect();
             let v = push_view(&mut json, &mut bin, &ib, Some(ELEMENT_ARRAY_BUFFER));
             let ia = push_accessor(&mut json, v, UNSIGNED_INT, m.indices.len(), "SCALAR", None);
-            json["meshes"] = json!([{"name": mesh_name, "primitives": [{"attributes": {"POSITION": pa, "NORMAL": na, "JOINTS_0": ja, "WEIGHTS_0": wa}, "indices": ia}]}]);
+            json["meshes"] =
+                json!([{"name": mesh_name, "primitives": [{"attributes": {"POSITION": pa, "NORMAL": na, "JOINTS_0": ja, "WEIGHTS_0": wa}, "indices": ia}]}]);
             json["skins"] = json!([{"name": "skeleton", "joints": joints, "inverseBindMatrices": ibm_acc, "skeleton": roots[0]}]);
             let mesh_node = tree.names.len();
             array(&mut json, "nodes").push(json!({"name": mesh_name, "mesh": 0, "skin": 0}));
             roots.push(mesh_node);
         }
         json["scenes"] = json!([{"nodes": roots}]);
-        let mut c = GltfFile {
-            source: source.to_string(),
-            json,
-            bin,
-            tree: tree.clone(),
-        };
+        let mut c = GltfFile { source: source.to_string(), json, bin, tree: tree.clone() };
         c.sync_buffer();
         c
     }
@@ -592,13 +437,7 @@ fn percent_decode(s: &str) -> String {
     let mut out = Vec::with_capacity(b.len());
     let mut i = 0;
     while i < b.len() {
-        let hex = (b[i] == b'%' && i + 2 < b.len())
-            .then(|| {
-                std::str::from_utf8(&b[i + 1..i + 3])
-                    .ok()
-                    .and_then(|h| u8::from_str_radix(h, 16).ok())
-            })
-            .flatten();
+        let hex = (b[i] == b'%' && i + 2 < b.len()).then(|| std::str::from_utf8(&b[i + 1..i + 3]).ok().and_then(|h| u8::from_str_radix(h, 16).ok())).flatten();
         if let Some(v) = hex {
             out.push(v);
             i += 3;
@@ -637,16 +476,8 @@ fn push_view(json: &mut Value, bin: &mut Vec<u8>, bytes: &[u8], target: Option<u
 }
 
 /// Appends an accessor over a whole buffer view; returns its index.
-fn push_accessor(
-    json: &mut Value,
-    view: usize,
-    component: u32,
-    count: usize,
-    kind: &str,
-    bounds: Option<(Vec<f64>, Vec<f64>)>,
-) -> usize {
-    let mut a =
-        json!({"bufferView": view, "componentType": component, "count": count, "type": kind});
+fn push_accessor(json: &mut Value, view: usize, component: u32, count: usize, kind: &str, bounds: Option<(Vec<f64>, Vec<f64>)>) -> usize {
+    let mut a = json!({"bufferView": view, "componentType": component, "count": count, "type": kind});
     if let Some((lo, hi)) = bounds {
         a["min"] = json!(lo.iter().map(|&x| x as f32).collect::<Vec<_>>());
         a["max"] = json!(hi.iter().map(|&x| x as f32).collect::<Vec<_>>());

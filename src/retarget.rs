@@ -28,11 +28,7 @@ pub struct Trs {
 impl Trs {
     /// A translation-only transform.
     pub fn at(translation: DVec3) -> Trs {
-        Trs {
-            translation,
-            rotation: DQuat::IDENTITY,
-            scale: DVec3::ONE,
-        }
+        Trs { translation, rotation: DQuat::IDENTITY, scale: DVec3::ONE }
     }
 
     /// As an affine matrix.
@@ -67,16 +63,12 @@ impl NodeTree {
             }
             for &k in path.iter().rev() {
                 if out[k].is_none() {
-                    let base = self.parents[k]
-                        .and_then(|p| out[p])
-                        .unwrap_or(DAffine3::IDENTITY);
+                    let base = self.parents[k].and_then(|p| out[p]).unwrap_or(DAffine3::IDENTITY);
                     out[k] = Some(base * locals[k]);
                 }
             }
         }
-        out.into_iter()
-            .map(|m| m.unwrap_or(DAffine3::IDENTITY))
-            .collect()
+        out.into_iter().map(|m| m.unwrap_or(DAffine3::IDENTITY)).collect()
     }
 
     /// World rest transform of every node.
@@ -86,9 +78,7 @@ impl NodeTree {
 
     /// The children of node `i`, in node order.
     pub fn children(&self, i: usize) -> Vec<usize> {
-        (0..self.parents.len())
-            .filter(|&c| self.parents[c] == Some(i))
-            .collect()
+        (0..self.parents.len()).filter(|&c| self.parents[c] == Some(i)).collect()
     }
 
     /// Whether `a` is `b` or one of its ancestors.
@@ -126,11 +116,7 @@ impl SpineChain {
     pub fn check(&self, tree: &NodeTree, what: &str) -> Result<()> {
         let name = |i: usize| tree.names.get(i).cloned().unwrap_or_default();
         if self.spine.is_empty() {
-            return Err(Error::invalid(
-                what,
-                "spine",
-                "has no bone between the hips and the neck; name the chain with at least one spine bone between them",
-            ));
+            return Err(Error::invalid(what, "spine", "has no bone between the hips and the neck; name the chain with at least one spine bone between them"));
         }
         let mut below = self.hips;
         for &b in self.spine.iter().chain(std::iter::once(&self.neck)) {
@@ -199,16 +185,7 @@ impl Preset {
     }
 
     /// Bone names: (optional root above the hips, hips, spine bones, neck, head, left and right clavicle).
-    fn names(
-        self,
-    ) -> (
-        Option<&'static str>,
-        &'static str,
-        &'static [&'static str],
-        &'static str,
-        &'static str,
-        [&'static str; 2],
-    ) {
+    fn names(self) -> (Option<&'static str>, &'static str, &'static [&'static str], &'static str, &'static str, [&'static str; 2]) {
         match self {
             Preset::Mixamo => (
                 None,
@@ -218,30 +195,11 @@ impl Preset {
                 "mixamorig:Head",
                 ["mixamorig:LeftShoulder", "mixamorig:RightShoulder"],
             ),
-            Preset::Ue5 => (
-                Some("root"),
-                "pelvis",
-                &["spine_01", "spine_02", "spine_03", "spine_04", "spine_05"],
-                "neck_01",
-                "head",
-                ["clavicle_l", "clavicle_r"],
-            ),
-            Preset::Vrm => (
-                None,
-                "hips",
-                &["spine", "chest", "upperChest"],
-                "neck",
-                "head",
-                ["leftShoulder", "rightShoulder"],
-            ),
-            Preset::Unity => (
-                None,
-                "Hips",
-                &["Spine", "Chest", "UpperChest"],
-                "Neck",
-                "Head",
-                ["LeftShoulder", "RightShoulder"],
-            ),
+            Preset::Ue5 => {
+                (Some("root"), "pelvis", &["spine_01", "spine_02", "spine_03", "spine_04", "spine_05"], "neck_01", "head", ["clavicle_l", "clavicle_r"])
+            }
+            Preset::Vrm => (None, "hips", &["spine", "chest", "upperChest"], "neck", "head", ["leftShoulder", "rightShoulder"]),
+            Preset::Unity => (None, "Hips", &["Spine", "Chest", "UpperChest"], "Neck", "Head", ["LeftShoulder", "RightShoulder"]),
         }
     }
 
@@ -277,11 +235,7 @@ impl Preset {
         push(head, Some(neck_node), pos(top) + up / 3.0);
         let s = rig.anthropometry.stature / 1.75;
         for (side, name) in [1.0, -1.0].iter().zip(clav) {
-            let off = DVec3::new(
-                side * 0.14 * rig.anthropometry.shoulder_breadth,
-                -0.04 * s,
-                0.01 * s,
-            );
+            let off = DVec3::new(side * 0.14 * rig.anthropometry.shoulder_breadth, -0.04 * s, 0.01 * s);
             push(name, Some(below), pos(top) + off);
         }
         let rest = (0..names.len())
@@ -292,18 +246,7 @@ impl Preset {
                 })
             })
             .collect();
-        Ok((
-            NodeTree {
-                names,
-                parents,
-                rest,
-            },
-            SpineChain {
-                hips: hips_node,
-                spine: bones,
-                neck: neck_node,
-            },
-        ))
+        Ok((NodeTree { names, parents, rest }, SpineChain { hips: hips_node, spine: bones, neck: neck_node }))
     }
 }
 
@@ -355,13 +298,7 @@ pub struct Fit {
 
 /// Places the vertebral chain of `rig` into the target skeleton and groups its joints: with `groups`
 /// given, those counts; otherwise each inner spine pivot takes the nearest vertebral joint.
-pub fn fit(
-    rig: &Rig,
-    tree: &NodeTree,
-    chain: &SpineChain,
-    groups: Option<&[usize]>,
-    what: &str,
-) -> Result<Fit> {
+pub fn fit(rig: &Rig, tree: &NodeTree, chain: &SpineChain, groups: Option<&[usize]>, what: &str) -> Result<Fit> {
     let vskel = Skeleton::from_rig(rig);
     let vworld = vskel.pose_world(&rig.rest_pose());
     let tworld = tree.world_rest();
@@ -372,30 +309,16 @@ pub fn fit(
     let q0 = tworld[chain.spine[0]].translation;
     let q1 = tworld[chain.neck].translation;
     if (q1 - q0).length() < 1e-6 {
-        return Err(Error::invalid(
-            what,
-            "spine",
-            "has its first spine bone and its neck at the same place; name another chain",
-        ));
+        return Err(Error::invalid(what, "spine", "has its first spine bone and its neck at the same place; name another chain"));
     }
     let scale = (q1 - q0).length() / (v1 - v0).length();
     let rot = DQuat::from_rotation_arc((v1 - v0).normalize(), (q1 - q0).normalize());
     let lin = DMat3::from_quat(rot) * scale;
-    let to_target = DAffine3 {
-        matrix3: lin,
-        translation: q0 - lin * v0,
-    };
+    let to_target = DAffine3 { matrix3: lin, translation: q0 - lin * v0 };
     let bounds = match groups {
         Some(g) => {
             if g.len() != m {
-                return Err(Error::invalid(
-                    what,
-                    "groups",
-                    format!(
-                        "gives {} counts for {m} spine bones; give one count per spine bone",
-                        g.len()
-                    ),
-                ));
+                return Err(Error::invalid(what, "groups", format!("gives {} counts for {m} spine bones; give one count per spine bone", g.len())));
             }
             boundaries(rig, &vskel, g, what)?
         }
@@ -420,22 +343,14 @@ pub fn fit(
                 return Err(Error::invalid(
                     what,
                     "spine",
-                    format!(
-                        "has {m} spine bones, more than the {} joints of rig `{}` below the neck",
-                        top - 1,
-                        rig.name
-                    ),
+                    format!("has {m} spine bones, more than the {} joints of rig `{}` below the neck", top - 1, rig.name),
                 ));
             }
             b
         }
     };
     let groups = bounds.windows(2).map(|w| w[1] - w[0]).collect();
-    Ok(Fit {
-        groups,
-        bounds,
-        to_target,
-    })
+    Ok(Fit { groups, bounds, to_target })
 }
 
 /// How each spine bone's rotation is found.
@@ -463,10 +378,7 @@ pub struct Track<T> {
 impl<T> Track<T> {
     /// The largest error over the keys and the key where it occurs.
     pub fn worst(&self) -> (f64, usize) {
-        self.error
-            .iter()
-            .enumerate()
-            .fold((0.0, 0), |w, (k, &e)| if e > w.0 { (e, k) } else { w })
+        self.error.iter().enumerate().fold((0.0, 0), |w, (k, &e)| if e > w.0 { (e, k) } else { w })
     }
 }
 
@@ -502,10 +414,7 @@ impl Retargeted {
 
     /// Worst child orientation error over every child and key, degrees.
     pub fn worst_child(&self) -> f64 {
-        self.children
-            .iter()
-            .map(|t| t.worst().0)
-            .fold(0.0, f64::max)
+        self.children.iter().map(|t| t.worst().0).fold(0.0, f64::max)
     }
 }
 
@@ -538,12 +447,8 @@ fn chord_aims(
 ) -> Vec<DVec3> {
     let m = chain.spine.len();
     let q0 = hips_world.transform_point3(tree.rest[chain.spine[0]].translation);
-    let len: Vec<f64> = (0..m)
-        .map(|g| (trest[pivots[g + 1]].translation - trest[pivots[g]].translation).length())
-        .collect();
-    let goal: Vec<DVec3> = (0..m)
-        .map(|g| motion(fit.bounds[g + 1] - 1).transform_point3(trest[pivots[g + 1]].translation))
-        .collect();
+    let len: Vec<f64> = (0..m).map(|g| (trest[pivots[g + 1]].translation - trest[pivots[g]].translation).length()).collect();
+    let goal: Vec<DVec3> = (0..m).map(|g| motion(fit.bounds[g + 1] - 1).transform_point3(trest[pivots[g + 1]].translation)).collect();
     let mut u = Vec::with_capacity(m);
     let mut q = q0;
     for g in 0..m {
@@ -578,14 +483,7 @@ fn chord_aims(
 
 /// Retargets `anim` (baked on `rig`) onto `tree` along `chain` with `fit`. Only the spine bones and
 /// their other children are keyed (rotations only); every other node keeps its rest transform.
-pub fn retarget(
-    rig: &Rig,
-    anim: &Animation,
-    tree: &NodeTree,
-    chain: &SpineChain,
-    fit: &Fit,
-    method: Method,
-) -> Retargeted {
+pub fn retarget(rig: &Rig, anim: &Animation, tree: &NodeTree, chain: &SpineChain, fit: &Fit, method: Method) -> Retargeted {
     let vskel = Skeleton::from_rig(rig);
     let vrest = vskel.pose_world(&rig.rest_pose());
     let vrest_inv: Vec<DAffine3> = vrest.iter().map(|m| m.inverse()).collect();
@@ -596,12 +494,7 @@ pub fn retarget(
     let top = *fit.bounds.last().unwrap();
     let nv = vskel.len();
     // Pivots: spine bones, then the neck.
-    let pivots: Vec<usize> = chain
-        .spine
-        .iter()
-        .copied()
-        .chain(std::iter::once(chain.neck))
-        .collect();
+    let pivots: Vec<usize> = chain.spine.iter().copied().chain(std::iter::once(chain.neck)).collect();
     // Children of each spine bone other than the chain's next bone, with the vertebral node they sit on.
     let mut kids: Vec<(usize, usize, usize)> = Vec::new(); // (spine index g, child node, vertebral node)
     for (g, &b) in chain.spine.iter().enumerate() {
@@ -609,38 +502,15 @@ pub fn retarget(
             if g + 1 < m && c == chain.spine[g + 1] {
                 continue;
             }
-            let vnode = if c == chain.neck {
-                vskel.node_of_joint(0)
-            } else {
-                fit.bounds[g + 1] - 1
-            };
+            let vnode = if c == chain.neck { vskel.node_of_joint(0) } else { fit.bounds[g + 1] - 1 };
             kids.push((g, c, vnode));
         }
     }
-    let nodes: Vec<usize> = chain
-        .spine
-        .iter()
-        .copied()
-        .chain(kids.iter().map(|k| k.1))
-        .collect();
+    let nodes: Vec<usize> = chain.spine.iter().copied().chain(kids.iter().map(|k| k.1)).collect();
     let frames = anim.frames();
     let mut rotations = Vec::with_capacity(frames * nodes.len());
-    let mut ends: Vec<Track<DVec3>> = pivots[1..]
-        .iter()
-        .map(|&n| Track {
-            node: n,
-            reference: Vec::new(),
-            error: Vec::new(),
-        })
-        .collect();
-    let mut children: Vec<Track<DQuat>> = kids
-        .iter()
-        .map(|k| Track {
-            node: k.1,
-            reference: Vec::new(),
-            error: Vec::new(),
-        })
-        .collect();
+    let mut ends: Vec<Track<DVec3>> = pivots[1..].iter().map(|&n| Track { node: n, reference: Vec::new(), error: Vec::new() }).collect();
+    let mut children: Vec<Track<DQuat>> = kids.iter().map(|k| Track { node: k.1, reference: Vec::new(), error: Vec::new() }).collect();
     let mut locals = vec![DQuat::IDENTITY; nv];
     let mut prev: Vec<Quat> = Vec::new();
     for k in 0..frames {
@@ -657,11 +527,7 @@ pub fn retarget(
         let mut key: Vec<Quat> = Vec::with_capacity(nodes.len());
         // The chain's world transforms this key, from the hips' (unchanged) up.
         let hips_world = trest[chain.hips];
-        let aim = if method == Method::Chord {
-            chord_aims(tree, chain, fit, &trest, hips_world, &motion, &pivots)
-        } else {
-            Vec::new()
-        };
+        let aim = if method == Method::Chord { chord_aims(tree, chain, fit, &trest, hips_world, &motion, &pivots) } else { Vec::new() };
         let mut parent_world = hips_world;
         let mut bone_world = Vec::with_capacity(m);
         for g in 0..m {
@@ -681,12 +547,7 @@ pub fn retarget(
             let local = (rotation_of(&parent_world).inverse() * world_rot).normalize();
             let lq = local.as_quat().normalize();
             key.push(lq);
-            let w = parent_world
-                * DAffine3::from_scale_rotation_translation(
-                    rest.scale,
-                    lq.as_dquat().normalize(),
-                    rest.translation,
-                );
+            let w = parent_world * DAffine3::from_scale_rotation_translation(rest.scale, lq.as_dquat().normalize(), rest.translation);
             bone_world.push(w);
             parent_world = w;
         }
@@ -698,9 +559,7 @@ pub fn retarget(
             key.push(lq);
             let got = rotation_of(&bone_world[g]) * lq.as_dquat().normalize();
             children[i].reference.push(want);
-            children[i]
-                .error
-                .push(angle_deg(got * trot[c].inverse(), want));
+            children[i].error.push(angle_deg(got * trot[c].inverse(), want));
         }
         for (e, &n) in pivots[1..].iter().enumerate() {
             // The pivot of spine bone e + 1 (or the neck) hangs off spine bone e.
@@ -720,15 +579,7 @@ pub fn retarget(
         prev = key;
     }
     let _ = top;
-    Retargeted {
-        name: anim.name.clone(),
-        fps: anim.fps,
-        targets: anim.targets.clone(),
-        nodes,
-        rotations,
-        ends,
-        children,
-    }
+    Retargeted { name: anim.name.clone(), fps: anim.fps, targets: anim.targets.clone(), nodes, rotations, ends, children }
 }
 
 /// The vertebral torso re-skinned onto a target skeleton (for the presets, which have no mesh of their
@@ -744,15 +595,9 @@ pub fn reskin_torso(torso: &TorsoMesh, chain: &SpineChain, fit: &Fit) -> TorsoMe
         if k >= top {
             return [(chain.neck, 1.0), (chain.neck, 0.0)];
         }
-        let g = (0..chain.spine.len())
-            .rfind(|&g| fit.bounds[g] <= k)
-            .unwrap_or(0);
+        let g = (0..chain.spine.len()).rfind(|&g| fit.bounds[g] <= k).unwrap_or(0);
         let f = (k - fit.bounds[g] + 1) as f32 / fit.groups[g] as f32;
-        let below = if g == 0 {
-            chain.hips
-        } else {
-            chain.spine[g - 1]
-        };
+        let below = if g == 0 { chain.hips } else { chain.spine[g - 1] };
         [(chain.spine[g], f), (below, 1.0 - f)]
     };
     let mut joints = Vec::with_capacity(torso.joints.len());
@@ -787,38 +632,22 @@ pub fn reskin_torso(torso: &TorsoMesh, chain: &SpineChain, fit: &Fit) -> TorsoMe
     }
     let lin = fit.to_target.matrix3;
     let mut out = torso.clone();
-    out.positions = torso
-        .positions
-        .iter()
-        .map(|p| fit.to_target.transform_point3(p.as_dvec3()).as_vec3())
-        .collect();
-    out.normals = torso
-        .normals
-        .iter()
-        .map(|n| (lin * n.as_dvec3()).normalize_or_zero().as_vec3())
-        .collect();
+    out.positions = torso.positions.iter().map(|p| fit.to_target.transform_point3(p.as_dvec3()).as_vec3()).collect();
+    out.normals = torso.normals.iter().map(|n| (lin * n.as_dvec3()).normalize_or_zero().as_vec3()).collect();
     out.joints = joints;
     out.weights = weights;
     out
 }
 
 /// Which vertebral joints drive each spine bone: `(bone name, joint names bottom to top)`.
-pub fn group_names(
-    rig: &Rig,
-    tree: &NodeTree,
-    chain: &SpineChain,
-    fit: &Fit,
-) -> Vec<(String, Vec<String>)> {
+pub fn group_names(rig: &Rig, tree: &NodeTree, chain: &SpineChain, fit: &Fit) -> Vec<(String, Vec<String>)> {
     let vskel = Skeleton::from_rig(rig);
     chain
         .spine
         .iter()
         .enumerate()
         .map(|(g, &b)| {
-            let joints = (fit.bounds[g]..fit.bounds[g + 1])
-                .filter_map(|node| vskel.joint_of_node(node))
-                .map(|j| rig.joints[j].name.clone())
-                .collect();
+            let joints = (fit.bounds[g]..fit.bounds[g + 1]).filter_map(|node| vskel.joint_of_node(node)).map(|j| rig.joints[j].name.clone()).collect();
             (tree.names[b].clone(), joints)
         })
         .collect()
@@ -858,14 +687,7 @@ mod tests {
     use crate::clip::{self, Clip, Length};
 
     fn baked(rig: &Rig, name: &str) -> Animation {
-        clip::bake(
-            rig,
-            &Clip::builtin(name).unwrap(),
-            30,
-            Length::Cycles(1),
-            &mut |_, _| {},
-        )
-        .unwrap()
+        clip::bake(rig, &Clip::builtin(name).unwrap(), 30, Length::Cycles(1), &mut |_, _| {}).unwrap()
     }
 
     #[test]
@@ -877,10 +699,7 @@ mod tests {
             let f = fit(&rig, &tree, &chain, Some(p.groups()), p.name()).unwrap();
             assert_eq!(f.groups, p.groups());
             // The preset's pivots sit on the vertebral nodes: the fitted placement is the identity.
-            assert!(
-                (f.to_target.matrix3 - DMat3::IDENTITY).abs_diff_eq(DMat3::ZERO, 1e-9),
-                "{p:?}"
-            );
+            assert!((f.to_target.matrix3 - DMat3::IDENTITY).abs_diff_eq(DMat3::ZERO, 1e-9), "{p:?}");
             assert!(f.to_target.translation.length() < 1e-9);
             // The nearest-joint grouping of the preset's own pivots finds the preset's counts.
             let auto = fit(&rig, &tree, &chain, None, p.name()).unwrap();
@@ -905,22 +724,14 @@ mod tests {
                 assert_eq!(r.rotations.len(), r.frames() * r.nodes.len());
                 for k in 1..r.frames() {
                     for i in 0..r.nodes.len() {
-                        let (a, b) = (
-                            r.rotations[(k - 1) * r.nodes.len() + i],
-                            r.rotations[k * r.nodes.len() + i],
-                        );
+                        let (a, b) = (r.rotations[(k - 1) * r.nodes.len() + i], r.rotations[k * r.nodes.len() + i]);
                         assert!(a.dot(b) >= 0.0, "sign flip");
                     }
                 }
             }
             assert!(worst.0 <= 0.015, "{p:?}: group end {:.1} mm", worst.0 * 1e3);
             assert!(worst.1 <= 0.01, "{p:?}: child {:.4}°", worst.1);
-            assert!(
-                worst.2 > 2.0 * worst.0,
-                "{p:?}: composing ({:.1} mm) should be clearly worse than the chord ({:.1} mm)",
-                worst.2 * 1e3,
-                worst.0 * 1e3
-            );
+            assert!(worst.2 > 2.0 * worst.0, "{p:?}: composing ({:.1} mm) should be clearly worse than the chord ({:.1} mm)", worst.2 * 1e3, worst.0 * 1e3);
         }
     }
 
@@ -928,19 +739,11 @@ mod tests {
     fn bad_groupings_and_chains_are_errors_that_say_what_to_give() {
         let rig = Rig::default_rig();
         let (tree, chain) = Preset::Mixamo.skeleton(&rig).unwrap();
-        let e = fit(&rig, &tree, &chain, Some(&[5, 6, 5]), "x")
-            .unwrap_err()
-            .to_string();
+        let e = fit(&rig, &tree, &chain, Some(&[5, 6, 5]), "x").unwrap_err().to_string();
         assert!(e.contains("summing to 17"), "{e}");
-        let e = fit(&rig, &tree, &chain, Some(&[17]), "x")
-            .unwrap_err()
-            .to_string();
+        let e = fit(&rig, &tree, &chain, Some(&[17]), "x").unwrap_err().to_string();
         assert!(e.contains("one count per spine bone"), "{e}");
-        let broken = SpineChain {
-            hips: chain.hips,
-            spine: vec![chain.spine[0], chain.spine[2]],
-            neck: chain.neck,
-        };
+        let broken = SpineChain { hips: chain.hips, spine: vec![chain.spine[0], chain.spine[2]], neck: chain.neck };
         let e = broken.check(&tree, "x").unwrap_err().to_string();
         assert!(e.contains("is not a child of"), "{e}");
     }

@@ -16,10 +16,10 @@ use super::pose::print_written;
 /// Adds the command-line spelling to library errors about the spine chain or the grouping.
 pub fn flag_hint(e: Error) -> anyhow::Error {
     let hint = match &e {
-        Error::Invalid { field, .. } if field == "spine" || field.ends_with("humanoid") => {
+        Error::Invalid { problems, .. } if problems.iter().any(|p| p.path.as_str() == "spine" || p.path.as_str().ends_with("humanoid")) => {
             " (--spine HIPS,SPINE,...,NECK, bottom to top)"
         }
-        Error::Invalid { field, .. } if field == "groups" => {
+        Error::Invalid { problems, .. } if problems.iter().any(|p| p.path.as_str() == "groups") => {
             " (--groups N,N,..., one count per spine bone, bottom to top)"
         }
         _ => "",
@@ -28,33 +28,18 @@ pub fn flag_hint(e: Error) -> anyhow::Error {
 }
 
 /// Retargets `animations` onto `target` and writes every output.
-pub fn run(
-    rig: &Rig,
-    animations: &[Animation],
-    target: &str,
-    a: &SkeletonArgs,
-    outputs: &[PathBuf],
-    quiet: bool,
-) -> Result<()> {
+pub fn run(rig: &Rig, animations: &[Animation], target: &str, a: &SkeletonArgs, outputs: &[PathBuf], quiet: bool) -> Result<()> {
     let (mut doc, chain, groups) = match Preset::parse(target) {
         Some(p) => {
             if a.spine.is_some() {
-                anyhow::bail!(
-                    "--spine names the bones of a character file; the built-in skeleton `{}` has its own chain",
-                    p.name()
-                );
+                anyhow::bail!("--spine names the bones of a character file; the built-in skeleton `{}` has its own chain", p.name());
             }
             let (tree, chain) = p.skeleton(rig)?;
             let groups = a.groups.clone().unwrap_or_else(|| p.groups().to_vec());
-            let fit =
-                retarget::fit(rig, &tree, &chain, Some(&groups), p.name()).map_err(flag_hint)?;
+            let fit = retarget::fit(rig, &tree, &chain, Some(&groups), p.name()).map_err(flag_hint)?;
             let torso = TorsoMesh::build(rig, &Skeleton::from_rig(rig), SkinMode::Smooth);
             let mesh = retarget::reskin_torso(&torso, &chain, &fit);
-            (
-                GltfFile::from_tree(&tree, Some(("torso", &mesh)), p.name()),
-                chain,
-                Some(groups),
-            )
+            (GltfFile::from_tree(&tree, Some(("torso", &mesh)), p.name()), chain, Some(groups))
         }
         None => {
             let path = Path::new(target);
@@ -69,8 +54,7 @@ pub fn run(
             (doc, chain, a.groups.clone())
         }
     };
-    let fit =
-        retarget::fit(rig, &doc.tree, &chain, groups.as_deref(), &doc.source).map_err(flag_hint)?;
+    let fit = retarget::fit(rig, &doc.tree, &chain, groups.as_deref(), &doc.source).map_err(flag_hint)?;
     let names = retarget::group_names(rig, &doc.tree, &chain, &fit);
     let mut reports = Vec::new();
     let mut lines = Vec::new();
@@ -95,22 +79,13 @@ pub fn run(
         }
     }
     if let Some(rp) = &a.report {
-        let groups: Vec<serde_json::Value> = names
-            .iter()
-            .map(|(b, j)| serde_json::json!({"bone": b, "joints": j}))
-            .collect();
+        let groups: Vec<serde_json::Value> = names.iter().map(|(b, j)| serde_json::json!({"bone": b, "joints": j})).collect();
         let v = serde_json::json!({"skeleton": doc.source, "rig": rig.name, "groups": groups, "animations": reports});
         let text = serde_json::to_string_pretty(&v)?;
-        spinerig::io::write_atomic(rp, |w| {
-            w.write_all(text.as_bytes())
-                .map_err(spinerig::io::write_error(rp))
-        })?;
+        spinerig::io::write_atomic(rp, |w| w.write_all(text.as_bytes()).map_err(spinerig::io::write_error(rp)))?;
     }
     if !quiet {
-        let desc: Vec<String> = names
-            .iter()
-            .map(|(b, j)| format!("{b} {}", j.len()))
-            .collect();
+        let desc: Vec<String> = names.iter().map(|(b, j)| format!("{b} {}", j.len())).collect();
         println!("  retargeted onto {} ({}):", doc.source, desc.join(", "));
         for l in lines {
             println!("{l}");
