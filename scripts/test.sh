@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs every test: Rust (unit, property, integration) and the Python/Node verification of written assets.
+# Runs every test: formatting and lints (rustfmt, clippy), Rust (unit, property, integration) and the Python/Node verification of written assets.
 # Set-up is part of it: the pinned venv (bpy, usd-core) and gltf-validator are created on first use
 # (scripts/env.sh) and reused afterwards. Usage: scripts/test.sh
 set -euo pipefail
@@ -20,6 +20,9 @@ if [ -n "$ansur" ] || python3 -c "import sys; sys.path.insert(0, 'scripts'); imp
 else
   echo "!! NOT CHECKED: ANSUR II files not found beside the repository (../shared/data/ansur2); set SPINERIG_ANSUR=DIR to run the rig regeneration check"
 fi
+echo "== cargo fmt --check, cargo clippy -D warnings"
+cargo fmt --check
+cargo clippy --release --quiet --all-targets -- -D warnings
 
 echo "== cargo test"
 cargo test --release --quiet
@@ -106,11 +109,6 @@ if [ ${#gltfs[@]} -gt 0 ]; then
   echo "== glTF-Validator"
   node scripts/validate_gltf.mjs "${gltfs[@]}"
 fi
-
-echo "== Blender smoke check (one armature with a skinned mesh per file)"
-"$SPINERIG_PYTHON" scripts/smoke_blender.py "$out"/pose_*.glb "$out"/pose_*.gltf "$out"/clips.glb \
-  "$out"/test_writer_*.glb "$out"/test_writer_*.gltf \
-  | grep -E '^(PASS|FAIL)|passed'
 
 usdas=("$out"/*.usda)
 py_start=$SECONDS

@@ -1,28 +1,15 @@
-//! Bendspine, the paper's motion model: given the current joint angles, a target sum per degree of
-//! freedom and the input parameters (range, initiator, resistor, resistance, zero interpolation), it
-//! computes new joint angles whose sums equal the target. The three DOF are solved independently.
-//!
-//! Per DOF (derivations and the paper's sentences in ARCHITECTURE.md, "Bendspine"):
-//! - each moving joint goes the fraction `min(1, c·w_i)` of its differential (`limit_i − j_i` bending,
-//!   `rest_i − j_i` unbending), `w_i = p_i(P)·r_i`, `c` such that the sum is the target; fractions that
-//!   reach 1 stop the joint exactly on its limit or rest and the others share the remainder;
-//! - unbending a mixed pose, the joints already past rest relax by at most `UNBEND_RATE − 1` degrees per
-//!   degree of target; across the rest sum (zero interpolation yes) the spine unbends to the rest sum,
-//!   then bends;
-//! - with a resistor, each resisted joint keeps `r_i` times its unresisted move and the motion it gives
-//!   up is solved again by the unresisted joints, then the joints between initiator and resistor, then
-//!   the resistive region, each group only when the ones before cannot reach the target.
-//!
-//! Identities (asserted in tests): `bend(j, target = Σj) == j`; at `Target = Σ limits` every active joint
-//! is at its limit; frozen joints never move; without resistance, unbending to the rest sum puts every
-//! active joint at rest unless the pose is strongly mixed; at resistance 1 the resistive region stays
-//! still whenever the rest of the range can reach the target; a change δ of the target moves no joint
-//! more than `UNBEND_RATE·δ` without resistance.
+//! Bendspine, the paper's motion model: from the current joint angles, a target sum per degree of freedom
+//! and the bend parameters ([`BendSpec`], resolved to [`BendParams`]: range, initiator, resistor,
+//! resistance, zero interpolation) it computes new joint angles whose sums equal the target, each DOF
+//! solved independently. Invariants (tested): `bend(j, Σj) == j`; a target at Σ limits puts every active
+//! joint at its limit; frozen joints never move; without resistance the rest sum puts every active joint
+//! at rest unless the pose is strongly mixed; a target change δ moves no joint more than `UNBEND_RATE·δ`
+//! without resistance. The formulas are in ARCHITECTURE.md ("Bendspine").
 
 use serde::de::{Deserializer, MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, FieldPath, Kind, Problem, Result, Source};
 use crate::rig::{Angles, Dof, PerDof, Rig, sums};
 
 /// Tolerance, degrees, within which a sum counts as equal to its target.
@@ -52,7 +39,8 @@ pub struct BendParams {
 }
 
 impl BendParams {
-    /// A bend of every joint of a rig with `n` joints to `target`, with the contract's defaults.
+    /// A bend of every joint of a rig with `n` joints to `target`, with the defaults (ARCHITECTURE.md): every joint
+    /// active, the initiator in the middle, no resistor, zero interpolation yes.
     pub fn new(n: usize, target: Angles) -> Self {
         BendParams { target, from: 0, to: n.saturating_sub(1), initiator: None, resistor: None, resistance: 0.0, zero_interp: true }
     }
@@ -68,45 +56,40 @@ impl BendParams {
         self.initiator.unwrap_or((a + b) / 2)
     }
 
-    /// Checks the parameters against a rig of `n` joints; `file` names where they came from.
-    pub fn validate(&self, n: usize, file: &str) -> Result<()> {
+    /// Every problem of the parameters against a rig of `n` joints, with paths relative to the
+    /// parameters (`resistance`, `target.flexion`).
+    pub fn problems(&self, n: usize) -> Vec<Problem> {
+        let mut out = Vec::new();
         for d in Dof::ALL {
             if !self.target[d].is_finite() {
-                return Err(Error::invalid(file, format!("target.{}", d.name()), "is not a finite number of degrees"));
+                out.push(Problem::new(FieldPath::root().field("target").field(d.name()), Kind::NotFinite, "is not a finite number of degrees"));
             }
         }
         let (a, b) = self.range();
         if b >= n {
-            return Err(Error::invalid(file, "to", format!("joint index {b} is past the last joint ({})", n - 1)));
+            out.push(Problem::new("to", Kind::OutOfRange, format!("joint index {b} is past the last joint ({})", n.saturating_sub(1))));
         }
         if !(self.resistance.is_finite() && (0.0..=1.0).contains(&self.resistance)) {
-            return Err(Error::invalid(file, "resistance", format!("{} must be between 0 and 1 (0 = none, 1 = full)", self.resistance)));
+            out.push(Problem::new("resistance", Kind::OutOfRange, format!("{} must be between 0 and 1 (0 = none, 1 = full)", self.resistance)));
         }
         let k = self.initiator_index();
+        let outside = |j: usize| format!("joint {j} lies outside the active range {a}..={b}; choose a joint between from and to");
         if k < a || k > b {
-            return Err(Error::invalid(
-                file,
-                "initiator",
-                format!("joint {k} lies outside the active range {a}..={b}; choose a joint between from and to"),
-            ));
+            out.push(Problem::new("initiator", Kind::OutOfRange, outside(k)));
         }
         if let Some(r) = self.resistor {
             if r < a || r > b {
-                return Err(Error::invalid(
-                    file,
-                    "resistor",
-                    format!("joint {r} lies outside the active range {a}..={b}; choose a joint between from and to"),
-                ));
-            }
-            if r == k {
-                return Err(Error::invalid(
-                    file,
-                    "resistor",
-                    format!("joint {r} is also the initiator; the resistor must be another joint"),
-                ));
+                out.push(Problem::new("resistor", Kind::OutOfRange, outside(r)));
+            } else if r == k {
+                out.push(Problem::new("resistor", Kind::Conflict, format!("joint {r} is also the initiator; the resistor must be another joint")));
             }
         }
-        Ok(())
+        out
+    }
+
+    /// Checks the parameters against a rig of `n` joints; `source` names where they came from.
+    pub fn validate(&self, n: usize, source: impl Into<Source>) -> Result<()> {
+        Error::check(source, self.problems(n))
     }
 }
 
@@ -142,9 +125,10 @@ pub struct BendResult {
 /// angles outside the limits).
 pub fn bend(rig: &Rig, current: &[Angles], params: &BendParams) -> Result<BendResult> {
     let n = rig.joints.len();
-    params.validate(n, "bend")?;
+    params.validate(n, Source::Value("bend parameters"))?;
+    let pose = Source::Value("current pose");
     if current.len() != n {
-        return Err(Error::invalid("current pose", "joints", format!("has {} joints but rig `{}` has {n}", current.len(), rig.name)));
+        return Err(Error::at(pose, "joints", Kind::Mismatch, format!("has {} joints but rig `{}` has {n}", current.len(), rig.name)));
     }
     let mut joints = current.to_vec();
     let mut reached = [true; 3];
@@ -155,15 +139,17 @@ pub fn bend(rig: &Rig, current: &[Angles], params: &BendParams) -> Result<BendRe
         for (i, j) in rig.joints.iter().enumerate() {
             let [lo, hi] = j.limits.get(d);
             let c = current[i][d];
+            let at = || FieldPath::root().field("joints").index(i).label(&j.name).field(d.name());
             if !c.is_finite() {
-                return Err(Error::invalid("current pose", format!("joints[{i}] ({}).{}", j.name, d.name()), "is not a finite number"));
+                return Err(Error::at(pose, at(), Kind::NotFinite, "is not a finite number"));
             }
             // Values a hair outside (from a JSON round trip) are taken as on the limit.
             let eps = 1e-7 * (1.0 + hi.abs().max(lo.abs()));
             if c < lo - eps || c > hi + eps {
-                return Err(Error::invalid(
-                    "current pose",
-                    format!("joints[{i}] ({}).{}", j.name, d.name()),
+                return Err(Error::at(
+                    pose,
+                    at(),
+                    Kind::OutOfRange,
                     format!("{c} lies outside the joint's limits [{lo}, {hi}]; give a pose within the limits"),
                 ));
             }
@@ -569,11 +555,7 @@ impl BendSpec {
     /// Reads the value of `key` from `map` into the field of that name; `Ok(false)` when `key` is not one
     /// of [`BendSpec::FIELDS`] (the caller decides what else it may be). A key given twice is an error.
     pub fn read_field<'de, A: MapAccess<'de>>(&mut self, key: &str, map: &mut A) -> std::result::Result<bool, A::Error> {
-        fn set<'de, A: MapAccess<'de>, T: Deserialize<'de>>(
-            slot: &mut Option<T>,
-            key: &'static str,
-            map: &mut A,
-        ) -> std::result::Result<(), A::Error> {
+        fn set<'de, A: MapAccess<'de>, T: Deserialize<'de>>(slot: &mut Option<T>, key: &'static str, map: &mut A) -> std::result::Result<(), A::Error> {
             if slot.is_some() {
                 return Err(serde::de::Error::duplicate_field(key));
             }
@@ -597,49 +579,31 @@ impl BendSpec {
     }
 }
 
-impl<'de> Deserialize<'de> for BendSpec {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
-        struct V;
-        impl<'de> Visitor<'de> for V {
-            type Value = BendSpec;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("an object of bend parameters")
-            }
-            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> std::result::Result<BendSpec, A::Error> {
-                let mut spec = BendSpec::default();
-                while let Some(key) = map.next_key::<String>()? {
-                    if !spec.read_field(&key, &mut map)? {
-                        return Err(serde::de::Error::unknown_field(&key, &BendSpec::FIELDS));
-                    }
-                }
-                Ok(spec)
-            }
-        }
-        d.deserialize_map(V)
-    }
-}
-
 impl BendSpec {
-    /// Resolves joint names against `rig` and checks the parameters; `file` and `prefix` (e.g.
-    /// `keys[2].moves[0].`) name the input in errors.
-    pub fn resolve(&self, rig: &Rig, target: Angles, file: &str, prefix: &str) -> Result<BendParams> {
+    /// Resolves joint names against `rig` and checks the parameters; `source` and `prefix` (e.g.
+    /// `keys[2].moves[0]`) place every problem in the input.
+    pub fn resolve(&self, rig: &Rig, target: Angles, source: impl Into<Source>, prefix: &FieldPath) -> Result<BendParams> {
         let n = rig.joints.len();
-        let find = |v: &Option<String>, field: &str| -> Result<Option<usize>> {
-            v.as_deref().map(|s| rig.joint_index(s, &format!("{file}: {prefix}{field}"))).transpose()
+        let mut problems = Vec::new();
+        let mut find = |v: &Option<String>, field: &str| -> Option<usize> {
+            let i = rig.joint_index(v.as_deref()?);
+            i.map_err(|p| problems.push(p.under(&prefix.field(field)))).ok()
         };
+        let (from, to) = (find(&self.from, "from"), find(&self.to, "to"));
+        let (initiator, resistor) = (find(&self.initiator, "initiator"), find(&self.resistor, "resistor"));
         let params = BendParams {
             target,
-            from: find(&self.from, "from")?.unwrap_or(0),
-            to: find(&self.to, "to")?.unwrap_or(n - 1),
-            initiator: find(&self.initiator, "initiator")?,
-            resistor: find(&self.resistor, "resistor")?,
+            from: from.unwrap_or(0),
+            to: to.unwrap_or(n - 1),
+            initiator,
+            resistor,
             resistance: self.resistance.unwrap_or(0.0),
             zero_interp: self.zero_interp.unwrap_or(true),
         };
-        params.validate(n, file).map_err(|e| match e {
-            Error::Invalid { file, field, problem } => Error::Invalid { file, field: format!("{prefix}{field}"), problem },
-            other => other,
-        })?;
+        if problems.is_empty() {
+            problems = params.problems(n).into_iter().map(|p| p.under(prefix)).collect();
+        }
+        Error::check(source, problems)?;
         Ok(params)
     }
 }
@@ -673,7 +637,14 @@ mod tests {
             assert_eq!(participation_weight(1.0, i, 9, 10.0), 1.0);
             assert!(participation_weight(0.0, i, 9, 10.0) > 0.0);
         }
-        // Falls off monotonically with distance and flattens as P grows.
+        // Falls off monotonically with distance from the initiator (on both sides) ...
+        for p in [0.0, 0.3, 0.9] {
+            for d in 0..9 {
+                assert!(participation_weight(p, 9 - d, 9, 10.0) > participation_weight(p, 9 - d - 1, 9, 10.0), "P {p}, distance {d}");
+                assert!(participation_weight(p, 9 + d, 9, 10.0) > participation_weight(p, 9 + d + 1, 9, 10.0), "P {p}, distance {d}");
+            }
+        }
+        // ... and flattens as P grows: at a given distance a larger P gives a larger weight.
         assert!(participation_weight(0.5, 2, 9, 10.0) > participation_weight(0.1, 2, 9, 10.0));
     }
 
@@ -702,8 +673,7 @@ mod tests {
         let span = (9usize.max(n - 1 - 9) + 1) as f64;
         let total: f64 = rig.joints.iter().zip(&rest).map(|(j, c)| j.limits.flexion[1] - c.flexion).sum();
         let pg = 2.0 / total;
-        let w: Vec<f64> =
-            (0..n).map(|i| participation_weight(pg, i, 9, span) * (rig.joints[i].limits.flexion[1] - rest[i].flexion)).collect();
+        let w: Vec<f64> = (0..n).map(|i| participation_weight(pg, i, 9, span) * (rig.joints[i].limits.flexion[1] - rest[i].flexion)).collect();
         let sw: f64 = w.iter().sum();
         for i in 0..n {
             let expect = rest[i].flexion + 2.0 * w[i] / sw;
@@ -731,7 +701,7 @@ mod tests {
         for i in 0..8 {
             assert_eq!(r.joints[i].axial, rig.joints[i].limits.axial[1], "active joint {i} not at its limit");
         }
-        assert!((8..18).any(|i| r.joints[i].axial > 0.0));
+        assert!((8..rig.len()).any(|i| r.joints[i].axial > 0.0));
     }
 
     #[test]

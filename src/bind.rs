@@ -66,13 +66,7 @@ impl BindOptions {
     /// Options for `rig`: smooth skin, its back depth, sacrum at the lowest spine bone, its head height,
     /// seams blended over 0.8 of a segment.
     pub fn for_rig(rig: &Rig) -> BindOptions {
-        BindOptions {
-            mode: SkinMode::Smooth,
-            back_depth: rig.anthropometry.back_depth,
-            sacrum_height: None,
-            head_site: None,
-            seam: 0.8,
-        }
+        BindOptions { mode: SkinMode::Smooth, back_depth: rig.anthropometry.back_depth, sacrum_height: None, head_site: None, seam: 0.8 }
     }
 }
 
@@ -110,22 +104,14 @@ impl Seams {
     fn new(skel: &Skeleton, world: &[DAffine3], opts: &BindOptions) -> Seams {
         let n = skel.joint_count;
         let at = |i: usize| world[i].translation;
-        let mut s = Seams {
-            centres: Vec::new(),
-            normals: Vec::new(),
-            half: Vec::new(),
-        };
+        let mut s = Seams { centres: Vec::new(), normals: Vec::new(), half: Vec::new() };
         for i in 1..=n {
             let (below, above) = (at(i - 1), at(i + 1));
             let c = at(i);
             s.centres.push(c);
             s.normals.push((above - below).normalize_or(DVec3::Y));
             let shorter = (c - below).length().min((above - c).length());
-            s.half.push(if opts.mode == SkinMode::Smooth {
-                0.5 * opts.seam.clamp(0.0, 1.0) * shorter
-            } else {
-                0.0
-            });
+            s.half.push(if opts.mode == SkinMode::Smooth { 0.5 * opts.seam.clamp(0.0, 1.0) * shorter } else { 0.0 });
         }
         s
     }
@@ -137,10 +123,7 @@ impl Seams {
 
     /// The chain node whose slice holds `p` rigidly: the highest seam it is above (0 = `sacrum`).
     fn slice(&self, p: DVec3) -> usize {
-        (0..self.centres.len())
-            .rev()
-            .find(|&k| self.above(k, p) >= 0.0)
-            .map_or(0, |k| k + 1)
+        (0..self.centres.len()).rev().find(|&k| self.above(k, p) >= 0.0).map_or(0, |k| k + 1)
     }
 
     /// Weights of `p` over the chain nodes `0..=n`, summing to 1: node k gets `R_k − R_{k+1}` where
@@ -156,11 +139,7 @@ impl Seams {
                 return 0.0;
             }
             let (d, h) = (self.above(k - 1, p), self.half[k - 1]);
-            if h <= 0.0 {
-                f64::from(d >= 0.0)
-            } else {
-                smoothstep(0.5 + 0.5 * d / h)
-            }
+            if h <= 0.0 { f64::from(d >= 0.0) } else { smoothstep(0.5 + 0.5 * d / h) }
         };
         let mut total = 0.0;
         let mut prev = ramp(0);
@@ -185,81 +164,43 @@ impl Seams {
 /// Binds `character` to `rig`'s vertebral chain, replacing the bones `spine` (indices into
 /// `character.bones`, bottom to top) with it. Errors (one sentence naming the field) when the mesh's
 /// arrays disagree, an index is out of range, `spine` is empty or a bone name collides with the chain.
-pub fn bind(
-    character: &Character,
-    spine: &[usize],
-    rig: &Rig,
-    opts: &BindOptions,
-) -> Result<Bound> {
+pub fn bind(character: &Character, spine: &[usize], rig: &Rig, opts: &BindOptions) -> Result<Bound> {
     let mesh = &character.mesh;
     let bones = &character.bones;
     let v = mesh.positions.len();
-    if mesh.normals.len() != v
-        || mesh.joints.len() != v
-        || mesh.weights.len() != v
-        || (!mesh.uvs.is_empty() && mesh.uvs.len() != v)
-    {
-        return Err(bad(
-            "mesh",
-            "has attribute arrays of different lengths (positions, normals, uvs, joints, weights)",
-        ));
+    if mesh.normals.len() != v || mesh.joints.len() != v || mesh.weights.len() != v || (!mesh.uvs.is_empty() && mesh.uvs.len() != v) {
+        return Err(bad("mesh", "has attribute arrays of different lengths (positions, normals, uvs, joints, weights)"));
     }
     if let Some(i) = mesh.indices.iter().position(|&i| i as usize >= v) {
-        return Err(bad(
-            format!("mesh.indices[{i}]"),
-            format!("is {} but the mesh has {v} vertices", mesh.indices[i]),
-        ));
+        return Err(bad(format!("mesh.indices[{i}]"), format!("is {} but the mesh has {v} vertices", mesh.indices[i])));
     }
     if spine.is_empty() {
-        return Err(bad(
-            "spine",
-            "is empty; name the character's spine bones, bottom to top",
-        ));
+        return Err(bad("spine", "is empty; name the character's spine bones, bottom to top"));
     }
     if let Some(&b) = spine.iter().find(|&&b| b >= bones.len()) {
-        return Err(bad(
-            "spine",
-            format!("names bone {b} but the character has {} bones", bones.len()),
-        ));
+        return Err(bad("spine", format!("names bone {b} but the character has {} bones", bones.len())));
     }
     for (i, b) in bones.iter().enumerate() {
         if b.parent.is_some_and(|p| p >= i) {
-            return Err(bad(
-                format!("bones[{i}] ({})", b.name),
-                "has a parent that does not come before it; list parents first",
-            ));
+            return Err(bad(format!("bones[{i}] ({})", b.name), "has a parent that does not come before it; list parents first"));
         }
     }
     for (i, jw) in mesh.joints.iter().zip(&mesh.weights).enumerate() {
         if let Some(k) = (0..4).find(|&k| jw.1[k] > 0.0 && jw.0[k] as usize >= bones.len()) {
-            return Err(bad(
-                format!("mesh.joints[{i}][{k}]"),
-                format!("is {} but the character has {} bones", jw.0[k], bones.len()),
-            ));
+            return Err(bad(format!("mesh.joints[{i}][{k}]"), format!("is {} but the character has {} bones", jw.0[k], bones.len())));
         }
     }
     let mut skel = Skeleton::from_rig(rig);
     let is_spine: Vec<bool> = (0..bones.len()).map(|b| spine.contains(&b)).collect();
-    if let Some((i, b)) = bones
-        .iter()
-        .enumerate()
-        .find(|(i, b)| !is_spine[*i] && skel.find(&b.name).is_some())
-    {
-        return Err(bad(
-            format!("bones[{i}] ({})", b.name),
-            "has the name of a vertebral chain node; rename the bone",
-        ));
+    if let Some((i, b)) = bones.iter().enumerate().find(|(i, b)| !is_spine[*i] && skel.find(&b.name).is_some()) {
+        return Err(bad(format!("bones[{i}] ({})", b.name), "has the name of a vertebral chain node; rename the bone"));
     }
     let spine_weight: Vec<f64> = mesh
         .joints
         .iter()
         .zip(&mesh.weights)
         .map(|(j, w)| {
-            (0..4)
-                .filter(|&k| w[k] > 0.0 && is_spine[j[k] as usize])
-                .map(|k| f64::from(w[k]))
-                .sum::<f64>()
-                / f64::from(w.iter().sum::<f32>().max(1e-12))
+            (0..4).filter(|&k| w[k] > 0.0 && is_spine[j[k] as usize]).map(|k| f64::from(w[k])).sum::<f64>() / f64::from(w.iter().sum::<f32>().max(1e-12))
         })
         .collect();
 
@@ -284,20 +225,12 @@ pub fn bind(
             }
         }
         if res.len() < 2 {
-            return Err(bad(
-                "spine",
-                "weights too few vertices near the chain's midline; check the spine bones and their weights",
-            ));
+            return Err(bad("spine", "weights too few vertices near the chain's midline; check the spine bones and their weights"));
         }
         if round < 4 {
             let k = res.len() as f64;
-            let (my, mr) = (
-                res.iter().map(|r| r.0).sum::<f64>() / k,
-                res.iter().map(|r| r.1).sum::<f64>() / k,
-            );
-            let (sxy, sxx) = res.iter().fold((0.0, 0.0), |(a, b), r| {
-                (a + (r.0 - my) * (r.1 - mr), b + (r.0 - my).powi(2))
-            });
+            let (my, mr) = (res.iter().map(|r| r.0).sum::<f64>() / k, res.iter().map(|r| r.1).sum::<f64>() / k);
+            let (sxy, sxx) = res.iter().fold((0.0, 0.0), |(a, b), r| (a + (r.0 - my) * (r.1 - mr), b + (r.0 - my).powi(2)));
             let slope = if sxx > 1e-12 { sxy / sxx } else { 0.0 };
             skel.root_rotation = DQuat::from_rotation_x(slope.atan()) * skel.root_rotation;
             skel.offsets[0].z += mr - slope * my;
@@ -332,8 +265,7 @@ pub fn bind(
         skel.parents.push(Some(parent));
         skel.offsets.push(trans);
         skel.extra_rotations.push(rot.normalize());
-        node_world
-            .push(node_world[parent] * DAffine3::from_rotation_translation(rot.normalize(), trans));
+        node_world.push(node_world[parent] * DAffine3::from_rotation_translation(rot.normalize(), trans));
         bone_nodes[i] = Some(skel.names.len() - 1);
     }
 
@@ -360,11 +292,7 @@ pub fn bind(
         out.joints[i] = jj;
         out.weights[i] = ww;
     }
-    Ok(Bound {
-        skeleton: skel,
-        mesh: out,
-        bone_nodes,
-    })
+    Ok(Bound { skeleton: skel, mesh: out, bone_nodes })
 }
 
 fn add(inf: &mut Vec<(usize, f64)>, node: usize, w: f64) {
@@ -396,9 +324,7 @@ fn back_skin(mesh: &SkinnedMesh, spine_weight: &[f64], c: DVec3) -> Option<f64> 
     mesh.positions
         .iter()
         .zip(spine_weight)
-        .filter(|(p, s)| {
-            **s >= 0.5 && (p.y - c.y).abs() < 0.02 && (p.x - c.x).abs() < 0.02 && p.z < c.z
-        })
+        .filter(|(p, s)| **s >= 0.5 && (p.y - c.y).abs() < 0.02 && (p.x - c.x).abs() < 0.02 && p.z < c.z)
         .map(|(p, _)| f64::from(p.z))
         .min_by(f64::total_cmp)
 }

@@ -67,28 +67,17 @@ struct Data {
 fn data() -> &'static Data {
     static DATA: OnceLock<Data> = OnceLock::new();
     DATA.get_or_init(|| {
-        let meta: Meta = serde_json::from_str(META)
-            .expect("rigs/body/body.json is valid (checked by the tests)");
+        let meta: Meta = serde_json::from_str(META).expect("rigs/body/body.json is valid (checked by the tests)");
         let mut at = 0usize;
         let mut take = |bytes: usize| {
             let s = &BIN[at..at + bytes];
             at += bytes;
             s
         };
-        let i16s = |s: &[u8]| {
-            s.chunks_exact(2)
-                .map(|c| i16::from_le_bytes([c[0], c[1]]))
-                .collect::<Vec<_>>()
-        };
-        let u16s = |s: &[u8]| {
-            s.chunks_exact(2)
-                .map(|c| u16::from_le_bytes([c[0], c[1]]))
-                .collect::<Vec<_>>()
-        };
+        let i16s = |s: &[u8]| s.chunks_exact(2).map(|c| i16::from_le_bytes([c[0], c[1]])).collect::<Vec<_>>();
+        let u16s = |s: &[u8]| s.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]])).collect::<Vec<_>>();
         let points = |ints: Vec<i16>, scale: f64| {
-            ints.chunks_exact(3)
-                .map(|c| DVec3::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2])) * scale)
-                .collect::<Vec<_>>()
+            ints.chunks_exact(3).map(|c| DVec3::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2])) * scale).collect::<Vec<_>>()
         };
         let p = meta.points;
         let base = points(i16s(take(p * 6)), meta.scales["base"]);
@@ -96,53 +85,16 @@ fn data() -> &'static Data {
         for name in &meta.shapes {
             shapes.insert(name.clone(), points(i16s(take(p * 6)), meta.scales[name]));
         }
-        let render_point: Vec<u32> = u16s(take(meta.vertices * 2))
-            .into_iter()
-            .map(u32::from)
-            .collect();
-        let uvs = u16s(take(meta.vertices * 4))
-            .chunks_exact(2)
-            .map(|c| [f32::from(c[0]) / 65535.0, f32::from(c[1]) / 65535.0])
-            .collect();
-        let triangles: Vec<u32> = u16s(take(meta.triangles * 6))
-            .into_iter()
-            .map(u32::from)
-            .collect();
+        let render_point: Vec<u32> = u16s(take(meta.vertices * 2)).into_iter().map(u32::from).collect();
+        let uvs = u16s(take(meta.vertices * 4)).chunks_exact(2).map(|c| [f32::from(c[0]) / 65535.0, f32::from(c[1]) / 65535.0]).collect();
+        let triangles: Vec<u32> = u16s(take(meta.triangles * 6)).into_iter().map(u32::from).collect();
         let nb = meta.body_points;
-        let skin_bone = take(nb * 4)
-            .chunks_exact(4)
-            .map(|c| [c[0], c[1], c[2], c[3]])
-            .collect();
-        let skin_weight = take(nb * 4)
-            .chunks_exact(4)
-            .map(|c| [c[0], c[1], c[2], c[3]])
-            .collect();
-        assert_eq!(
-            at,
-            BIN.len(),
-            "rigs/body/body.bin has the layout body.json describes"
-        );
-        let point_triangles = triangles
-            .chunks_exact(3)
-            .map(|t| {
-                [
-                    render_point[t[0] as usize],
-                    render_point[t[1] as usize],
-                    render_point[t[2] as usize],
-                ]
-            })
-            .collect();
-        Data {
-            meta,
-            base,
-            shapes,
-            render_point,
-            uvs,
-            triangles,
-            point_triangles,
-            skin_bone,
-            skin_weight,
-        }
+        let skin_bone = take(nb * 4).chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
+        let skin_weight = take(nb * 4).chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
+        assert_eq!(at, BIN.len(), "rigs/body/body.bin has the layout body.json describes");
+        let point_triangles =
+            triangles.chunks_exact(3).map(|t| [render_point[t[0] as usize], render_point[t[1] as usize], render_point[t[2] as usize]]).collect();
+        Data { meta, base, shapes, render_point, uvs, triangles, point_triangles, skin_bone, skin_weight }
     })
 }
 
@@ -211,9 +163,7 @@ impl Measurements {
     pub fn targets(rig: &Rig) -> Measurements {
         let d = data();
         let male = sex_of(rig);
-        let mean = |k: &str| {
-            male * d.meta.ansur_means["male"][k] + (1.0 - male) * d.meta.ansur_means["female"][k]
-        };
+        let mean = |k: &str| male * d.meta.ansur_means["male"][k] + (1.0 - male) * d.meta.ansur_means["female"][k];
         let s = rig.anthropometry.stature / mean("stature");
         let m = |k: &str| mean(k) * s;
         Measurements {
@@ -280,44 +230,23 @@ struct Monotone {
 impl Monotone {
     fn new(xs: Vec<f64>, ys: Vec<f64>, linear_ends: bool) -> Monotone {
         let n = xs.len();
-        let d: Vec<f64> = (0..n - 1)
-            .map(|i| (ys[i + 1] - ys[i]) / (xs[i + 1] - xs[i]))
-            .collect();
+        let d: Vec<f64> = (0..n - 1).map(|i| (ys[i + 1] - ys[i]) / (xs[i + 1] - xs[i])).collect();
         let mut ms = vec![0.0; n];
         ms[0] = d[0];
         ms[n - 1] = d[n - 2];
         for i in 1..n - 1 {
-            ms[i] = if d[i - 1] * d[i] <= 0.0 {
-                0.0
-            } else {
-                2.0 / (1.0 / d[i - 1] + 1.0 / d[i])
-            };
+            ms[i] = if d[i - 1] * d[i] <= 0.0 { 0.0 } else { 2.0 / (1.0 / d[i - 1] + 1.0 / d[i]) };
         }
-        Monotone {
-            xs,
-            ys,
-            ms,
-            linear_ends,
-        }
+        Monotone { xs, ys, ms, linear_ends }
     }
 
     fn at(&self, x: f64) -> f64 {
         let n = self.xs.len();
         if x <= self.xs[0] {
-            return self.ys[0]
-                + if self.linear_ends {
-                    self.ms[0] * (x - self.xs[0])
-                } else {
-                    0.0
-                };
+            return self.ys[0] + if self.linear_ends { self.ms[0] * (x - self.xs[0]) } else { 0.0 };
         }
         if x >= self.xs[n - 1] {
-            return self.ys[n - 1]
-                + if self.linear_ends {
-                    self.ms[n - 1] * (x - self.xs[n - 1])
-                } else {
-                    0.0
-                };
+            return self.ys[n - 1] + if self.linear_ends { self.ms[n - 1] * (x - self.xs[n - 1]) } else { 0.0 };
         }
         let i = self.xs.partition_point(|&v| v <= x) - 1;
         let h = self.xs[i + 1] - self.xs[i];
@@ -379,29 +308,11 @@ fn section(points: &[DVec3], tris: &[[u32; 3]], y: f64) -> Option<Section> {
     }
     let seed = (0..cut.len()).min_by(|&a, &b| cut[a].0.abs().total_cmp(&cut[b].0.abs()))?;
     let root = find(&mut parent, seed);
-    let mut pts: Vec<(f64, f64)> = (0..cut.len())
-        .filter(|&i| find(&mut parent, i) == root)
-        .map(|i| cut[i])
-        .collect();
-    let (mut s, mut first) = (
-        Section {
-            min_x: 0.0,
-            max_x: 0.0,
-            min_z: 0.0,
-            max_z: 0.0,
-            perimeter: 0.0,
-        },
-        true,
-    );
+    let mut pts: Vec<(f64, f64)> = (0..cut.len()).filter(|&i| find(&mut parent, i) == root).map(|i| cut[i]).collect();
+    let (mut s, mut first) = (Section { min_x: 0.0, max_x: 0.0, min_z: 0.0, max_z: 0.0, perimeter: 0.0 }, true);
     for &(x, z) in &pts {
         if first {
-            s = Section {
-                min_x: x,
-                max_x: x,
-                min_z: z,
-                max_z: z,
-                perimeter: 0.0,
-            };
+            s = Section { min_x: x, max_x: x, min_z: z, max_z: z, perimeter: 0.0 };
             first = false;
         }
         s.min_x = s.min_x.min(x);
@@ -416,21 +327,13 @@ fn section(points: &[DVec3], tris: &[[u32; 3]], y: f64) -> Option<Section> {
 /// Perimeter of the convex hull of 2-D points (Andrew's monotone chain).
 fn hull_perimeter(pts: &mut [(f64, f64)]) -> f64 {
     pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| {
-        (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
-    };
+    let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0);
     let mut hull: Vec<(f64, f64)> = Vec::new();
     for pass in 0..2 {
         let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &(f64, f64)>> = if pass == 0 {
-            Box::new(pts.iter())
-        } else {
-            Box::new(pts.iter().rev())
-        };
+        let iter: Box<dyn Iterator<Item = &(f64, f64)>> = if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
         for &p in iter {
-            while hull.len() >= start + 2
-                && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
-            {
+            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
                 hull.pop();
             }
             hull.push(p);
@@ -463,13 +366,7 @@ pub struct Figure {
 /// Per-point skin shares of two bone sets (left, right), from the skin weights; joint points get 1 when
 /// `joints` names part of their cube name (e.g. `elbow`) on that side, else 0.
 fn shares(d: &Data, sets: [&[&str]; 2], joints: &[&str]) -> Vec<[f64; 2]> {
-    let bone = |n: &&str| {
-        d.meta
-            .bones
-            .iter()
-            .position(|b| b.name == *n)
-            .expect("bone in body.json")
-    };
+    let bone = |n: &&str| d.meta.bones.iter().position(|b| b.name == *n).expect("bone in body.json");
     let ids: [Vec<usize>; 2] = sets.map(|set| set.iter().map(bone).collect());
     let mut out: Vec<[f64; 2]> = (0..d.meta.body_points)
         .map(|i| {
@@ -500,14 +397,7 @@ fn shares(d: &Data, sets: [&[&str]; 2], joints: &[&str]) -> Vec<[f64; 2]> {
 /// Per-point rigid-arm weights: each side's share of upper arm, forearm and hand (joint points: 1 for
 /// the elbow and hand).
 fn arm_shares(d: &Data) -> Vec<[f64; 2]> {
-    shares(
-        d,
-        [
-            &["upperarm_l", "lowerarm_l", "hand_l"],
-            &["upperarm_r", "lowerarm_r", "hand_r"],
-        ],
-        &["elbow", "hand"],
-    )
+    shares(d, [&["upperarm_l", "lowerarm_l", "hand_l"], &["upperarm_r", "lowerarm_r", "hand_r"]], &["elbow", "hand"])
 }
 
 /// How rigidly a point follows its shoulder in the fit, from its arm share: 0 below 0.4 (the side of
@@ -523,12 +413,7 @@ fn rigid_arm(a: [f64; 2]) -> [f64; 2] {
 }
 
 fn joint_point(d: &Data, cube: &str) -> usize {
-    d.meta.body_points
-        + d.meta
-            .joint_points
-            .iter()
-            .position(|n| n == cube)
-            .expect("joint cube in body.json")
+    d.meta.body_points + d.meta.joint_points.iter().position(|n| n == cube).expect("joint cube in body.json")
 }
 
 /// How far outside the shoulder joint's centre the acromion's tip lies, metres.
@@ -538,64 +423,28 @@ fn landmarks(d: &Data, p: &[DVec3]) -> Landmarks {
     let nb = d.meta.body_points;
     let body = || (0..nb).map(|i| (i, p[i]));
     let by = |it: &mut dyn Iterator<Item = (usize, DVec3)>, key: &dyn Fn(DVec3) -> f64| {
-        it.min_by(|a, b| key(a.1).total_cmp(&key(b.1)))
-            .map(|x| x.0)
-            .expect("landmark region is not empty")
+        it.min_by(|a, b| key(a.1).total_cmp(&key(b.1))).map(|x| x.0).expect("landmark region is not empty")
     };
     let neck = p[joint_point(d, "joint-neck")];
     let hip = p[joint_point(d, "joint-l-upper-leg")];
     let spine4 = joint_point(d, "joint-spine-4");
     let top = by(&mut body(), &|q| -q.y);
-    let cervicale = by(
-        &mut body().filter(|(_, q)| q.x.abs() < 0.004 && q.z < neck.z),
-        &|q| (q.y - neck.y).abs(),
-    );
+    let cervicale = by(&mut body().filter(|(_, q)| q.x.abs() < 0.004 && q.z < neck.z), &|q| (q.y - neck.y).abs());
     let acromion = [1.0, -1.0].map(|side: f64| {
-        let sh = p[joint_point(
-            d,
-            if side > 0.0 {
-                "joint-l-shoulder"
-            } else {
-                "joint-r-shoulder"
-            },
-        )];
-        by(
-            &mut body().filter(|(_, q)| {
-                (q.z - sh.z).abs() < 0.03
-                    && q.y > sh.y
-                    && (q.x - sh.x - side * ACROMION_OUT).abs() < 0.01
-            }),
-            &|q| -q.y,
-        )
+        let sh = p[joint_point(d, if side > 0.0 { "joint-l-shoulder" } else { "joint-r-shoulder" })];
+        by(&mut body().filter(|(_, q)| (q.z - sh.z).abs() < 0.03 && q.y > sh.y && (q.x - sh.x - side * ACROMION_OUT).abs() < 0.01), &|q| -q.y)
     });
     let sh_y = p[acromion[0]].y;
-    let chest = by(
-        &mut body()
-            .filter(|(_, q)| q.x > 0.03 && q.x < 0.2 && q.y > sh_y - 0.4 && q.y < sh_y - 0.1),
-        &|q| -q.z,
-    );
-    let buttock = by(
-        &mut body().filter(|(_, q)| q.x.abs() < 0.2 && q.y > hip.y - 0.15 && q.y < p[spine4].y),
-        &|q| q.z,
-    );
+    let chest = by(&mut body().filter(|(_, q)| q.x > 0.03 && q.x < 0.2 && q.y > sh_y - 0.4 && q.y < sh_y - 0.1), &|q| -q.z);
+    let buttock = by(&mut body().filter(|(_, q)| q.x.abs() < 0.2 && q.y > hip.y - 0.15 && q.y < p[spine4].y), &|q| q.z);
     // The navel: the front-midline vertex deepest below the mean of its neighbours within ±3 cm.
-    let mut mid: Vec<(usize, DVec3)> = body()
-        .filter(|(_, q)| {
-            q.x.abs() < 0.004 && q.z > hip.z && q.y > p[buttock].y + 0.05 && q.y < p[chest].y - 0.1
-        })
-        .collect();
+    let mut mid: Vec<(usize, DVec3)> =
+        body().filter(|(_, q)| q.x.abs() < 0.004 && q.z > hip.z && q.y > p[buttock].y + 0.05 && q.y < p[chest].y - 0.1).collect();
     mid.sort_by(|a, b| a.1.y.total_cmp(&b.1.y));
     let navel = (0..mid.len())
         .map(|i| {
-            let near: Vec<f64> = mid
-                .iter()
-                .filter(|m| (m.1.y - mid[i].1.y).abs() < 0.03)
-                .map(|m| m.1.z)
-                .collect();
-            (
-                mid[i].0,
-                mid[i].1.z - near.iter().sum::<f64>() / near.len() as f64,
-            )
+            let near: Vec<f64> = mid.iter().filter(|m| (m.1.y - mid[i].1.y).abs() < 0.03).map(|m| m.1.z).collect();
+            (mid[i].0, mid[i].1.z - near.iter().sum::<f64>() / near.len() as f64)
         })
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|x| x.0)
@@ -603,45 +452,17 @@ fn landmarks(d: &Data, p: &[DVec3]) -> Landmarks {
     // The iliac crest is bone, not skin: the mesh's is taken at the omphalion level on the flank (the
     // midaxillary line), where the ANSUR II means put it within 5 mm (men) and 16 mm (women).
     let nv = p[navel];
-    let iliocristale = by(
-        &mut body().filter(|(_, q)| (q.y - nv.y).abs() < 0.01 && q.x > 0.0 && q.x < 0.3),
-        &|q| -q.x,
-    );
-    let shoulders = [
-        joint_point(d, "joint-l-shoulder"),
-        joint_point(d, "joint-r-shoulder"),
-    ];
-    let elbows = [
-        joint_point(d, "joint-l-elbow"),
-        joint_point(d, "joint-r-elbow"),
-    ];
-    Landmarks {
-        arm_share: arm_shares(d),
-        shoulders,
-        elbows,
-        top,
-        cervicale,
-        acromion,
-        chest,
-        navel,
-        iliocristale,
-        buttock,
-    }
+    let iliocristale = by(&mut body().filter(|(_, q)| (q.y - nv.y).abs() < 0.01 && q.x > 0.0 && q.x < 0.3), &|q| -q.x);
+    let shoulders = [joint_point(d, "joint-l-shoulder"), joint_point(d, "joint-r-shoulder")];
+    let elbows = [joint_point(d, "joint-l-elbow"), joint_point(d, "joint-r-elbow")];
+    Landmarks { arm_share: arm_shares(d), shoulders, elbows, top, cervicale, acromion, chest, navel, iliocristale, buttock }
 }
 
 /// Measures points (all points: body vertices, then joint points) with the given landmarks.
 fn measure_points(d: &Data, p: &[DVec3], lm: &Landmarks) -> Measurements {
     let acr = (p[lm.acromion[0]].y + p[lm.acromion[1]].y) / 2.0;
     let tris = &d.point_triangles;
-    let sec = |y: f64| {
-        section(p, tris, y).unwrap_or(Section {
-            min_x: 0.0,
-            max_x: 0.0,
-            min_z: 0.0,
-            max_z: 0.0,
-            perimeter: 0.0,
-        })
-    };
+    let sec = |y: f64| section(p, tris, y).unwrap_or(Section { min_x: 0.0, max_x: 0.0, min_z: 0.0, max_z: 0.0, perimeter: 0.0 });
     let (chest, waist, butt) = (sec(p[lm.chest].y), sec(p[lm.navel].y), sec(p[lm.buttock].y));
     // Bideltoid: across the upper arms lowered to hanging (each arm's points linearly blended, by their
     // arm skin weight, with their swing about the shoulder joint that makes shoulder–elbow vertical), the
@@ -690,9 +511,7 @@ fn measure_points(d: &Data, p: &[DVec3], lm: &Landmarks) -> Measurements {
 fn weight_param(rig: &Rig) -> f64 {
     let d = data();
     let male = sex_of(rig);
-    let mean = |k: &str| {
-        male * d.meta.ansur_means["male"][k] + (1.0 - male) * d.meta.ansur_means["female"][k]
-    };
+    let mean = |k: &str| male * d.meta.ansur_means["male"][k] + (1.0 - male) * d.meta.ansur_means["female"][k];
     let mean_bmi = mean("weightkg") / mean("stature").powi(2);
     let bmi = rig_weight(rig).map_or(mean_bmi, |w| w / rig.anthropometry.stature.powi(2));
     (0.5 + (bmi - mean_bmi) / 16.0).clamp(0.0, 1.0)
@@ -711,15 +530,11 @@ fn blend(d: &Data, male: f64, weight: f64) -> Vec<DVec3> {
     let mut p: Vec<DVec3> = (0..d.meta.points)
         .map(|i| {
             d.base[i]
-                + (s("female")[i] + s("female_minweight")[i] * lo + s("female_maxweight")[i] * hi)
-                    * (1.0 - male)
+                + (s("female")[i] + s("female_minweight")[i] * lo + s("female_maxweight")[i] * hi) * (1.0 - male)
                 + (s("male")[i] + s("male_minweight")[i] * lo + s("male_maxweight")[i] * hi) * male
         })
         .collect();
-    let floor = p[..d.meta.body_points]
-        .iter()
-        .map(|q| q.y)
-        .fold(f64::INFINITY, f64::min);
+    let floor = p[..d.meta.body_points].iter().map(|q| q.y).fold(f64::INFINITY, f64::min);
     for q in &mut p {
         q.y -= floor;
     }
@@ -740,18 +555,8 @@ impl Figure {
         }
         let arms: Vec<[f64; 2]> = arm_shares(d).into_iter().map(rigid_arm).collect();
         let upper = shares(d, [&["upperarm_l"], &["upperarm_r"]], &[]);
-        let shoulders = [
-            joint_point(d, "joint-l-shoulder"),
-            joint_point(d, "joint-r-shoulder"),
-        ];
-        let axes = [0, 1].map(|s| {
-            (p[[
-                joint_point(d, "joint-l-elbow"),
-                joint_point(d, "joint-r-elbow"),
-            ][s]]
-                - p[shoulders[s]])
-                .normalize()
-        });
+        let shoulders = [joint_point(d, "joint-l-shoulder"), joint_point(d, "joint-r-shoulder")];
+        let axes = [0, 1].map(|s| (p[[joint_point(d, "joint-l-elbow"), joint_point(d, "joint-r-elbow")][s]] - p[shoulders[s]]).normalize());
 
         // Vertical remap: landmarks to their target heights (pairs out of order merged).
         let m0 = measure_points(d, &p, &lm);
@@ -780,59 +585,25 @@ impl Figure {
                 merged.push((a.0 + b.0, a.1 + b.1, a.2 + b.2));
             }
         }
-        let vmap = Monotone::new(
-            merged.iter().map(|m| m.0 / m.2).collect(),
-            merged.iter().map(|m| m.1 / m.2).collect(),
-            true,
-        );
-        let v: Vec<DVec3> = p
-            .iter()
-            .map(|q| DVec3::new(q.x, vmap.at(q.y), q.z))
-            .collect();
+        let vmap = Monotone::new(merged.iter().map(|m| m.0 / m.2).collect(), merged.iter().map(|m| m.1 / m.2).collect(), true);
+        let v: Vec<DVec3> = p.iter().map(|q| DVec3::new(q.x, vmap.at(q.y), q.z)).collect();
 
         // Lateral fit: per-level scales in breadth (about x = 0) and depth (about the section's centre),
         // smooth in height, 1 from the neck up; arms follow their shoulder rigidly.
-        let levels = [
-            targets.buttock_height,
-            targets.waist_height,
-            targets.chest_height,
-            targets.acromial_height,
-            targets.cervicale_height,
-        ];
-        let centre: Vec<f64> = levels
-            .iter()
-            .map(|&y| section(&v, &d.point_triangles, y).map_or(0.0, |s| (s.min_z + s.max_z) / 2.0))
-            .collect();
+        let levels = [targets.buttock_height, targets.waist_height, targets.chest_height, targets.acromial_height, targets.cervicale_height];
+        let centre: Vec<f64> = levels.iter().map(|&y| section(&v, &d.point_triangles, y).map_or(0.0, |s| (s.min_z + s.max_z) / 2.0)).collect();
         let cz = Monotone::new(levels.to_vec(), centre, false);
         // Squareness: a push of the section's diagonals (1 + κ·sin²2θ about its centre, θ in the section
         // normalized by the target breadth and depth) that changes the circumference, not the extents.
-        let sq_levels = [
-            targets.buttock_height - 0.12,
-            targets.buttock_height,
-            targets.waist_height,
-            targets.chest_height,
-            targets.acromial_height,
-        ];
+        let sq_levels = [targets.buttock_height - 0.12, targets.buttock_height, targets.waist_height, targets.chest_height, targets.acromial_height];
         let half_x = Monotone::new(
             levels.to_vec(),
-            vec![
-                targets.hip_breadth / 2.0,
-                targets.waist_breadth / 2.0,
-                targets.chest_breadth / 2.0,
-                targets.chest_breadth / 2.0,
-                targets.chest_breadth / 2.0,
-            ],
+            vec![targets.hip_breadth / 2.0, targets.waist_breadth / 2.0, targets.chest_breadth / 2.0, targets.chest_breadth / 2.0, targets.chest_breadth / 2.0],
             false,
         );
         let half_z = Monotone::new(
             levels.to_vec(),
-            vec![
-                targets.buttock_depth / 2.0,
-                targets.waist_depth / 2.0,
-                targets.chest_depth / 2.0,
-                targets.chest_depth / 2.0,
-                targets.chest_depth / 2.0,
-            ],
+            vec![targets.buttock_depth / 2.0, targets.waist_depth / 2.0, targets.chest_depth / 2.0, targets.chest_depth / 2.0, targets.chest_depth / 2.0],
             false,
         );
         let mut sx = vec![1.0; levels.len()];
@@ -846,11 +617,7 @@ impl Figure {
                 let c = cz.at(q.y);
                 let (u, w) = (q.x / half_x.at(q.y), (q.z - c) / half_z.at(q.y));
                 let r2 = u * u + w * w;
-                let f = if r2 > 1e-12 {
-                    1.0 + fk.at(q.y) * (2.0 * u * w / r2).powi(2)
-                } else {
-                    1.0
-                };
+                let f = if r2 > 1e-12 { 1.0 + fk.at(q.y) * (2.0 * u * w / r2).powi(2) } else { 1.0 };
                 DVec3::new(q.x * f * fx.at(q.y), q.y, c + (q.z - c) * f * fz.at(q.y))
             };
             let moved: Vec<DVec3> = shoulders.iter().map(|&s| lat(v[s]) - p[s]).collect();
@@ -873,15 +640,9 @@ impl Figure {
         for _ in 0..24 {
             let m = measure_points(d, &out, &lm);
             let ratio = |t: f64, x: f64| {
-                if x > 1e-6 {
-                    (t / x).clamp(0.5, 2.0).powf(0.7)
-                } else {
-                    1.0
-                }
+                if x > 1e-6 { (t / x).clamp(0.5, 2.0).powf(0.7) } else { 1.0 }
             };
-            let push = |k: &mut f64, t: f64, x: f64| {
-                *k = (*k + 1.0 * (ratio(t, x) - 1.0)).clamp(-0.2, 1.2)
-            };
+            let push = |k: &mut f64, t: f64, x: f64| *k = (*k + 1.0 * (ratio(t, x) - 1.0)).clamp(-0.2, 1.2);
             sx[0] *= ratio(targets.hip_breadth, m.hip_breadth);
             sz[0] *= ratio(targets.buttock_depth, m.buttock_depth);
             sx[1] *= ratio(targets.waist_breadth, m.waist_breadth);
@@ -890,43 +651,20 @@ impl Figure {
             sz[2] *= ratio(targets.chest_depth, m.chest_depth);
             sx[3] *= ratio(targets.biacromial_breadth, m.biacromial_breadth);
             sz[3] = sz[2];
-            push(
-                &mut kappa[1],
-                targets.buttock_circumference,
-                m.buttock_circumference,
-            );
-            push(
-                &mut kappa[2],
-                targets.waist_circumference,
-                m.waist_circumference,
-            );
-            push(
-                &mut kappa[3],
-                targets.chest_circumference,
-                m.chest_circumference,
-            );
+            push(&mut kappa[1], targets.buttock_circumference, m.buttock_circumference);
+            push(&mut kappa[2], targets.waist_circumference, m.waist_circumference);
+            push(&mut kappa[3], targets.chest_circumference, m.chest_circumference);
             // The upper arms' thickness (about their axis) carries the bideltoid breadth beyond the
             // shoulders: ∂(bideltoid)/∂thick ≈ the breadth the two arms add.
             let added = (m.bideltoid_breadth - m.biacromial_breadth).max(0.02);
-            thick = (thick
-                * (1.0 + 0.7 * (targets.bideltoid_breadth - m.bideltoid_breadth) / added))
-                .clamp(0.7, 1.8);
+            thick = (thick * (1.0 + 0.7 * (targets.bideltoid_breadth - m.bideltoid_breadth) / added)).clamp(0.7, 1.8);
             out = apply(&sx, &sz, &kappa, thick);
         }
         let measured = measure_points(d, &out, &lm);
         let top = out[lm.top];
         Figure {
             character: character(d, &out),
-            spine: SPINE_BONES
-                .iter()
-                .map(|n| {
-                    d.meta
-                        .bones
-                        .iter()
-                        .position(|b| b.name == *n)
-                        .expect("spine bone")
-                })
-                .collect(),
+            spine: SPINE_BONES.iter().map(|n| d.meta.bones.iter().position(|b| b.name == *n).expect("spine bone")).collect(),
             top,
             measured,
             targets,
@@ -947,16 +685,10 @@ fn character(d: &Data, p: &[DVec3]) -> Character {
     let rp = &d.render_point;
     let mesh = TorsoMesh {
         positions: rp.iter().map(|&i| p[i as usize].as_vec3()).collect(),
-        normals: rp
-            .iter()
-            .map(|&i| normals[i as usize].normalize_or(DVec3::Y).as_vec3())
-            .collect(),
+        normals: rp.iter().map(|&i| normals[i as usize].normalize_or(DVec3::Y).as_vec3()).collect(),
         uvs: d.uvs.iter().map(|uv| [uv[0], 1.0 - uv[1]]).collect(),
         indices: d.triangles.clone(),
-        joints: rp
-            .iter()
-            .map(|&i| d.skin_bone[i as usize].map(u16::from))
-            .collect(),
+        joints: rp.iter().map(|&i| d.skin_bone[i as usize].map(u16::from)).collect(),
         weights: rp
             .iter()
             .map(|&i| {
@@ -973,13 +705,7 @@ fn character(d: &Data, p: &[DVec3]) -> Character {
         .iter()
         .map(|b| Bone {
             name: b.name.clone(),
-            parent: b.parent.as_ref().map(|n| {
-                d.meta
-                    .bones
-                    .iter()
-                    .position(|x| &x.name == n)
-                    .expect("parent bone listed")
-            }),
+            parent: b.parent.as_ref().map(|n| d.meta.bones.iter().position(|x| &x.name == n).expect("parent bone listed")),
             rest: bind::world_aligned(p[b.head].as_vec3()),
         })
         .collect();
@@ -995,10 +721,6 @@ mod tests {
         let d = data();
         assert_eq!(d.render_point.len(), d.meta.vertices);
         assert!(d.triangles.iter().all(|&i| (i as usize) < d.meta.vertices));
-        assert!(
-            d.render_point
-                .iter()
-                .all(|&i| (i as usize) < d.meta.body_points)
-        );
+        assert!(d.render_point.iter().all(|&i| (i as usize) < d.meta.body_points));
     }
 }

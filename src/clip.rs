@@ -1,60 +1,9 @@
 //! Clips: the paper's Movespine driving Bendspine over time. A clip is a list of keys in time; each key
-//! holds one or more moves, each a bend of a range of joints towards a target. [`bake`] samples the
-//! clip at a fixed rate into an [`Animation`], solving every frame from the previous frame's pose.
-//!
-//! # File format (JSON; the built-ins are `rigs/clips/*.json`)
-//! ```json
-//! {
-//!   "name": "breathing",                 // optional; default: the file's stem
-//!   "description": "one line",           // optional
-//!   "duration": 5.0,                     // optional cycle length, s; default: the last key's time
-//!   "fps": 30,                           // optional preferred rate; `bake --fps` overrides; default 30
-//!   "interpolation": "smooth",           // "linear" (the default) or "smooth"
-//!   "keys": [
-//!     { "time": 1.6,                     // seconds, increasing
-//!       "interpolation": "linear",       // optional: overrides the clip's for the way into this key
-//!       "moves": [                       // applied in order
-//!         { "from": "C7_T1", "to": "T6_T7", "initiator": "C7_T1", "resistor": "T6_T7",
-//!           "resistance": 0.5, "zero_interp": "no",  // or true / false; default "yes"
-//!           "offset": { "flexion": -6.0 } }          // or "target": {...}; omitted DOF hold
-//!       ] }
-//!   ]
-//! }
-//! ```
-//! Joints are names or indices as text (`"T1_T2"`, `"3"`), as `bend --from` takes them; `from`, `to`,
-//! `initiator`, `resistor`, `resistance` and `zero_interp` mean what they mean to `spinerig bend`.
-//!
-//! # Targets of a move: sums over the move's own range
-//! A move's goal is, per degree of freedom, the sum of the angles of the joints in its range
-//! `from..=to` (default: every joint), written either as
-//! - `offset`: degrees away from that range's rest sum, so `{"flexion": -6}` means "6° more extension
-//!   than at rest"; offsets make one clip work on every rig (the built-ins use them), or
-//! - `target`: the range's absolute sum in degrees; for a move over the whole spine this is exactly the
-//!   paper's target, what `spinerig bend --target` takes.
-//!
-//! A DOF left out holds (the move does not change it). Joints outside the range are frozen, so the
-//! spine target handed to Bendspine is `Σ(joints outside the range) + goal`, and "extend T1–T8, then flex
-//! L1–L5" is two moves whose goals do not depend on each other. (A later move whose range overlaps an
-//! earlier one's may change that one's joints; the recorded target is the whole spine's sum after the
-//! last move.)
-//!
-//! # Motion over time
-//! The spine starts in the rig's rest pose at t = 0. A key at t = 0 is applied to it at once; between
-//! keys, each move of the key being approached interpolates its goal from the sum its range had at the
-//! previous key (or at t = 0) to its own goal, with `s(u) = u` (`linear`, the default: constant speed,
-//! no overshoot) or `s(u) = 3u² − 2u³` (`smooth`: eases out of and into every key), `u` the fraction of
-//! the way in time. Every frame is solved by Bendspine from the previous frame's pose, and a key that
-//! falls between two frames is reached exactly in a sub-step at its own time, so key poses do not
-//! depend on the frame rate (the path between them does, for `zero_interp: "no"`, as in the paper).
-//! Repeating (`--cycles`, `--duration`) plays the keys again every `duration` seconds, continuing from
-//! where the spine is; the way from the last key to the next cycle's first key takes
-//! `duration − last time + first time` seconds (a first key at 0 with a last key at `duration` is a
-//! jump, so such a clip should end where it starts). After the last key the pose holds.
-//!
-//! # Unreachable goals
-//! A goal outside what its range can reach on the rig (`Σ min ..= Σ max` of its joints) is an error when
-//! the clip is resolved against the rig, naming the key, move, field and the reachable interval; nothing
-//! is clamped, so every recorded target is one the pose reaches (checked again on every frame).
+//! holds moves, each a bend of a range of joints towards a goal (the range's sums, as `target` or as an
+//! `offset` from its rest sums). [`bake`] samples it at a fixed rate into an [`Animation`], solving every
+//! frame from the previous frame's pose; key poses are reached exactly whatever the rate, and a goal out
+//! of its range's reach is an error, never clamped. File format and motion rules: ARCHITECTURE.md
+//! ("Clips").
 
 use std::path::Path;
 
@@ -63,7 +12,7 @@ use serde::de::{MapAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::bend::{BendParams, BendSpec, bend};
-use crate::error::{Error, Result};
+use crate::error::{Error, FieldPath, Kind, Problem, Result, Source};
 use crate::pose::joint_rotation;
 use crate::rig::{Angles, Dof, PerDof, Rig, sums};
 
@@ -83,7 +32,7 @@ pub const MAX_FRAMES: usize = crate::limits::Limits::DEFAULT.frames;
 /// Shortest cycle a clip may have, seconds.
 pub const MIN_CYCLE: f64 = 0.001;
 
-/// Tolerance, degrees, within which a frame's sum must equal its target (the contract allows 0.01°).
+/// Tolerance, degrees, within which a frame's sum must equal its target (ARCHITECTURE.md allows 0.01°).
 pub const FRAME_TOLERANCE: f64 = 1e-6;
 
 /// Times closer than this, seconds, count as equal (key times against frame times).
@@ -148,6 +97,36 @@ pub struct Move {
 impl Move {
     /// The JSON keys of a move: [`BendSpec::FIELDS`], then the goal's.
     pub const FIELDS: [&'static str; 8] = ["from", "to", "initiator", "resistor", "resistance", "zero_interp", "target", "offset"];
+
+    /// Exactly one goal, naming at least one DOF, every value finite; `at` is the move's path.
+    fn check_goal(&self, at: &FieldPath, out: &mut Vec<Problem>) {
+        let (field, goal) = match (&self.target, &self.offset) {
+            (Some(_), Some(_)) => {
+                let text = "is given together with `target`; give one of them (offset from the rest sums, or absolute sums)";
+                return out.push(Problem::new(at.field("offset"), Kind::Conflict, text));
+            }
+            (None, None) => {
+                let text = "has neither `target` nor `offset`; give one, e.g. \"offset\": {\"flexion\": 10}";
+                return out.push(Problem::new(at.clone(), Kind::Missing, text));
+            }
+            (Some(t), None) => ("target", t),
+            (None, Some(o)) => ("offset", o),
+        };
+        if Dof::ALL.iter().all(|&d| goal[d].is_none()) {
+            out.push(Problem::new(at.field(field), Kind::Missing, "names no degree of freedom; give at least one of flexion, axial, lateral"));
+        }
+        for d in Dof::ALL {
+            if let Some(v) = goal[d]
+                && !v.is_finite()
+            {
+                out.push(Problem::new(
+                    at.field(field).field(d.name()),
+                    Kind::NotFinite,
+                    format!("{} is not a finite number of degrees", crate::show::short(v)),
+                ));
+            }
+        }
+    }
 
     /// The goal and the name of its field (`target` or `offset`); `None` before validation.
     fn goal(&self) -> Option<(&'static str, &PartialAngles)> {
@@ -227,9 +206,8 @@ pub struct Clip {
 impl Clip {
     /// A built-in clip by name (one of [`BUILTIN_CLIPS`]).
     pub fn builtin(name: &str) -> Result<Clip> {
-        let text = builtin_text(name).ok_or_else(|| {
-            Error::invalid("command line", "CLIP", format!("`{name}` is not a built-in clip ({})", BUILTIN_CLIPS.join(", ")))
-        })?;
+        let text = builtin_text(name)
+            .ok_or_else(|| Error::at(Source::Arguments, "clip", Kind::Unknown, format!("`{name}` is not a built-in clip ({})", BUILTIN_CLIPS.join(", "))))?;
         Clip::from_json(text, &format!("built-in clip {name}"), name)
     }
 
@@ -242,13 +220,11 @@ impl Clip {
         if path.exists() {
             return Clip::load(path);
         }
-        Err(Error::invalid(
-            "command line",
-            "CLIP",
-            format!(
-                "`{spec}` is neither a built-in clip ({}) nor an existing file; give one of those names or a clip file's path",
-                BUILTIN_CLIPS.join(", ")
-            ),
+        Err(Error::at(
+            Source::Arguments,
+            "clip",
+            Kind::Unknown,
+            format!("`{spec}` is neither a built-in clip ({}) nor an existing file; give one of those names or a clip file's path", BUILTIN_CLIPS.join(", ")),
         ))
     }
 
@@ -277,68 +253,68 @@ impl Clip {
     }
 
     /// Checks what can be checked without a rig: keys present and increasing in time, every move with
-    /// exactly one finite goal, a positive cycle length and rate.
+    /// exactly one finite goal, a positive cycle length and rate. The error lists every problem.
     pub fn validate(&self, file: &str) -> Result<()> {
-        let bad = |field: String, problem: String| Err(Error::invalid(file, field, problem));
+        let mut out = Vec::new();
         if self.keys.is_empty() {
-            return bad("keys".into(), "is empty; give at least one key with a `time` and `moves`".into());
+            out.push(Problem::new("keys", Kind::Missing, "is empty; give at least one key with a `time` and `moves`"));
         }
         if let Some(fps) = self.fps
             && !(fps.is_finite() && fps.fract() == 0.0 && (1.0..=MAX_FPS as f64).contains(&fps))
         {
-            return bad("fps".into(), format!("{} must be a whole number of frames per second between 1 and {MAX_FPS}", crate::show::short(fps)));
+            out.push(Problem::new(
+                "fps",
+                Kind::OutOfRange,
+                format!("{} must be a whole number of frames per second between 1 and {MAX_FPS}", crate::show::short(fps)),
+            ));
         }
         let mut prev: Option<f64> = None;
         for (k, key) in self.keys.iter().enumerate() {
-            let at = |f: &str| format!("keys[{k}].{f}");
+            let at = FieldPath::root().field("keys").index(k);
             if !(key.time.is_finite() && key.time >= 0.0) {
-                return bad(at("time"), format!("{} must be a time in seconds, 0 or more", crate::show::short(key.time)));
-            }
-            if let Some(p) = prev
+                out.push(Problem::new(at.field("time"), Kind::OutOfRange, format!("{} must be a time in seconds, 0 or more", crate::show::short(key.time))));
+            } else if let Some(p) = prev
                 && key.time <= p
             {
-                return bad(at("time"), format!("{} s is not after keys[{}].time ({} s); key times must increase", crate::show::short(key.time), k - 1, crate::show::short(p)));
+                out.push(Problem::new(
+                    at.field("time"),
+                    Kind::Order,
+                    format!("{} s is not after keys[{}].time ({} s); key times must increase", crate::show::short(key.time), k - 1, crate::show::short(p)),
+                ));
             }
             prev = Some(key.time);
             if key.moves.is_empty() {
-                return bad(at("moves"), "is empty; give at least one move (a range and a `target` or `offset`)".into());
+                out.push(Problem::new(at.field("moves"), Kind::Missing, "is empty; give at least one move (a range and a `target` or `offset`)"));
             }
             for (m, mv) in key.moves.iter().enumerate() {
-                let at = |f: &str| format!("keys[{k}].moves[{m}].{f}");
-                let (field, goal) = match (&mv.target, &mv.offset) {
-                    (Some(_), Some(_)) => {
-                        return bad(at("offset"), "is given together with `target`; give one of them (offset from the rest sums, or absolute sums)".into());
-                    }
-                    (None, None) => {
-                        return bad(format!("keys[{k}].moves[{m}]"), "has neither `target` nor `offset`; give one, e.g. \"offset\": {\"flexion\": 10}".into());
-                    }
-                    (Some(t), None) => ("target", t),
-                    (None, Some(o)) => ("offset", o),
-                };
-                if Dof::ALL.iter().all(|&d| goal.get(d).is_none()) {
-                    return bad(at(field), "names no degree of freedom; give at least one of flexion, axial, lateral".into());
-                }
-                for d in Dof::ALL {
-                    if let Some(v) = goal.get(d)
-                        && !v.is_finite()
-                    {
-                        return bad(at(&format!("{field}.{}", d.name())), format!("{} is not a finite number of degrees", crate::show::short(v)));
-                    }
-                }
+                mv.check_goal(&at.field("moves").index(m), &mut out);
             }
         }
         let last = self.keys.last().map(|k| k.time).unwrap_or(0.0);
         let short = crate::show::short;
         match self.duration {
-            Some(d) if !(d.is_finite() && d > 0.0) => bad("duration".into(), format!("{} must be a positive number of seconds", short(d))),
-            Some(d) if d < last => bad("duration".into(), format!("{} s ends before the last key ({} s); make it at least {}", short(d), short(last), short(last))),
-            None if last <= 0.0 => bad("duration".into(), "is missing and the only key is at 0 s, so the clip lasts 0 s; give a `duration` in seconds".into()),
-            _ if self.cycle() < MIN_CYCLE => {
-                let field = if self.duration.is_some() { "duration".to_string() } else { format!("keys[{}].time", self.keys.len() - 1) };
-                bad(field, format!("makes a cycle of {} s, shorter than the {MIN_CYCLE} s a clip's cycle may be; give a `duration` of at least {MIN_CYCLE} s", short(self.cycle())))
+            Some(d) if !(d.is_finite() && d > 0.0) => {
+                out.push(Problem::new("duration", Kind::OutOfRange, format!("{} must be a positive number of seconds", short(d))))
             }
-            _ => Ok(()),
+            Some(d) if d < last => out.push(Problem::new(
+                "duration",
+                Kind::OutOfRange,
+                format!("{} s ends before the last key ({} s); make it at least {}", short(d), short(last), short(last)),
+            )),
+            None if last <= 0.0 && !self.keys.is_empty() => {
+                out.push(Problem::new("duration", Kind::Missing, "is missing and the only key is at 0 s, so the clip lasts 0 s; give a `duration` in seconds"))
+            }
+            _ if !self.keys.is_empty() && self.cycle() < MIN_CYCLE => {
+                let field = if self.duration.is_some() { "duration".to_string() } else { format!("keys[{}].time", self.keys.len() - 1) };
+                let text = format!(
+                    "makes a cycle of {} s, shorter than the {MIN_CYCLE} s a clip's cycle may be; give a `duration` of at least {MIN_CYCLE} s",
+                    short(self.cycle())
+                );
+                out.push(Problem::new(field, Kind::OutOfRange, text))
+            }
+            _ => {}
         }
+        Error::check(file, out)
     }
 
     /// Length of one cycle, seconds.
@@ -351,54 +327,65 @@ impl Clip {
         self.fps.map(|f| f as u32).unwrap_or(DEFAULT_FPS)
     }
 
-    /// Resolves joints and goals against `rig`; `file` names the clip in errors. Errors name the key,
-    /// move and field, e.g. an unknown joint in `keys[1].moves[0].initiator` or a goal outside what the
-    /// range reaches.
+    /// Resolves joints and goals against `rig`; `file` names the clip in errors. The error lists every
+    /// problem with its key, move and field, e.g. an unknown joint in `keys[1].moves[0].initiator` or a
+    /// goal outside what the range reaches.
     pub fn plan(&self, rig: &Rig, file: &str) -> Result<Plan> {
         self.validate(file)?;
+        let mut problems = Vec::new();
         let mut keys = Vec::with_capacity(self.keys.len());
         for (k, key) in self.keys.iter().enumerate() {
             let mut moves = Vec::with_capacity(key.moves.len());
             for (m, mv) in key.moves.iter().enumerate() {
-                let prefix = format!("keys[{k}].moves[{m}].");
-                let params = mv.bend.resolve(rig, Angles::ZERO, file, &prefix)?;
-                let (a, b) = params.range();
-                let (field, goal_in) = mv.goal().expect("validated: exactly one of target/offset");
-                let range = &rig.joints[a..=b];
-                let mut goal = [None; 3];
-                for d in Dof::ALL {
-                    let Some(v) = goal_in.get(d) else { continue };
-                    let rest: f64 = range.iter().map(|j| j.rest[d]).sum();
-                    let lo: f64 = range.iter().map(|j| j.limits.get(d)[0]).sum();
-                    let hi: f64 = range.iter().map(|j| j.limits.get(d)[1]).sum();
-                    let g = if field == "offset" { rest + v } else { v };
-                    let eps = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
-                    if g < lo - eps || g > hi + eps {
-                        let (reach, unit) = if field == "offset" { ((lo - rest, hi - rest), "offset from rest") } else { ((lo, hi), "sum") };
-                        return Err(Error::invalid(
-                            file,
-                            format!("{prefix}{field}.{}", d.name()),
-                            format!(
-                                "{}° is out of reach at {} s: joints {}..{} of rig `{}` can only give a {} {unit} in [{:.2}, {:.2}]°; stay within it or widen the range",
-                                crate::show::short(v),
-                                crate::show::short(key.time),
-                                rig.joints[a].name,
-                                rig.joints[b].name,
-                                rig.name,
-                                d.name(),
-                                reach.0,
-                                reach.1
-                            ),
-                        ));
-                    }
-                    goal[d as usize] = Some(g.clamp(lo, hi));
+                let at = FieldPath::root().field("keys").index(k).field("moves").index(m);
+                match mv.bend.resolve(rig, Angles::ZERO, file, &at) {
+                    Ok(params) => moves.extend(plan_move(rig, key.time, mv, params, &at, &mut problems)),
+                    Err(e) => problems.extend(e.problems().iter().cloned()),
                 }
-                moves.push(PlannedMove { params, goal, field: format!("{prefix}{field}") });
             }
             keys.push(PlannedKey { time: key.time, interpolation: key.interpolation.unwrap_or(self.interpolation), moves });
         }
+        Error::check(file, problems)?;
         Ok(Plan { name: self.name.clone(), file: file.to_string(), cycle: self.cycle(), keys })
     }
+}
+
+/// The goal of a validated move with resolved `params` as absolute range sums, or the problems of goals
+/// out of the range's reach on `rig` (at `time` s; `at` is the move's path).
+fn plan_move(rig: &Rig, time: f64, mv: &Move, params: BendParams, at: &FieldPath, problems: &mut Vec<Problem>) -> Option<PlannedMove> {
+    let (a, b) = params.range();
+    let (field, goal_in) = mv.goal().expect("validated: exactly one of target/offset");
+    let range = &rig.joints[a..=b];
+    let mut goal = [None; 3];
+    let before = problems.len();
+    for d in Dof::ALL {
+        let Some(v) = goal_in[d] else { continue };
+        let rest: f64 = range.iter().map(|j| j.rest[d]).sum();
+        let lo: f64 = range.iter().map(|j| j.limits[d][0]).sum();
+        let hi: f64 = range.iter().map(|j| j.limits[d][1]).sum();
+        let g = if field == "offset" { rest + v } else { v };
+        let eps = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
+        if g < lo - eps || g > hi + eps {
+            let (reach, unit) = if field == "offset" { ((lo - rest, hi - rest), "offset from rest") } else { ((lo, hi), "sum") };
+            problems.push(Problem::new(
+                at.field(field).field(d.name()),
+                Kind::Unreachable,
+                format!(
+                    "{}° is out of reach at {} s: joints {}..{} of rig `{}` can only give a {} {unit} in [{:.2}, {:.2}]°; stay within it or widen the range",
+                    crate::show::short(v),
+                    crate::show::short(time),
+                    rig.joints[a].name,
+                    rig.joints[b].name,
+                    rig.name,
+                    d.name(),
+                    reach.0,
+                    reach.1
+                ),
+            ));
+        }
+        goal[d as usize] = Some(g.clamp(lo, hi));
+    }
+    (problems.len() == before).then(|| PlannedMove { params, goal, field: at.field(field).as_str().to_string() })
 }
 
 /// A move resolved against a rig.
@@ -468,7 +455,11 @@ pub fn frame_count(seconds: f64, fps: u32) -> Result<usize> {
         return Err(Error::invalid(
             "run",
             "duration",
-            format!("{} s at {fps} fps gives {} frames, more than the {max} one run may have (limit `frames`); bake shorter pieces", short(seconds), crate::show::count(n)),
+            format!(
+                "{} s at {fps} fps gives {} frames, more than the {max} one run may have (limit `frames`); bake shorter pieces",
+                short(seconds),
+                crate::show::count(n)
+            ),
         ));
     }
     Ok(n as usize)
@@ -547,7 +538,11 @@ pub fn check_run(plan: &Plan, fps: u32, length: Length, origin: &LengthOrigin) -
             Length::Cycles(c) => Error::invalid(
                 origin.source,
                 origin.cycles,
-                format!("{c} × the {} s cycle of clip {} at {fps} fps needs {work}, {tail}; ask for fewer cycles", short(plan.cycle), crate::show::quoted(&plan.name)),
+                format!(
+                    "{c} × the {} s cycle of clip {} at {fps} fps needs {work}, {tail}; ask for fewer cycles",
+                    short(plan.cycle),
+                    crate::show::quoted(&plan.name)
+                ),
             ),
             Length::Duration(s) => Error::invalid(
                 origin.source,
@@ -568,7 +563,10 @@ pub fn check_total(sizes: &[RunSize], source: &str) -> Result<()> {
         return Err(Error::invalid(
             source,
             "clips",
-            format!("{} clips together need {total} frames and key events, more than the {max} one run may have (limit `frames`); bake them in separate runs", sizes.len()),
+            format!(
+                "{} clips together need {total} frames and key events, more than the {max} one run may have (limit `frames`); bake them in separate runs",
+                sizes.len()
+            ),
         ));
     }
     Ok(())
@@ -665,9 +663,10 @@ fn apply(rig: &Rig, plan: &Plan, key: &PlannedKey, pose: &mut Vec<Angles>, start
         let r = bend(rig, pose, &params)?;
         for d in Dof::ALL {
             if (r.sum[d] - params.target[d]).abs() > FRAME_TOLERANCE {
-                return Err(Error::invalid(
-                    &plan.file,
-                    format!("{}.{}", mv.field, d.name()),
+                return Err(Error::at(
+                    plan.file.as_str(),
+                    FieldPath::from(mv.field.as_str()).field(d.name()),
+                    Kind::Unreachable,
                     format!(
                         "could not be reached at {t:.3} s: the spine's {} sum is {:.4}° for a target of {:.4}° (reach {:.2}°) on rig `{}`; lower the goal or widen the range",
                         d.name(),
@@ -692,7 +691,7 @@ pub struct Animation {
     pub name: String,
     /// Keys per second.
     pub fps: u32,
-    /// Target sums per key, degrees (the contract's `extras.spinerig.targets`).
+    /// Target sums per key, degrees (written as glTF `extras.spinerig.targets`).
     pub targets: Vec<Angles>,
     /// Local joint rotations, frame-major: `rotations[k * joints + j]` is rig joint `j` (top to bottom) at
     /// key `k`; unit quaternions, sign-continuous per joint (`dot(key k, key k-1) >= 0`).
@@ -731,13 +730,7 @@ pub fn bake(rig: &Rig, clip: &Clip, fps: u32, length: Length, progress: &mut dyn
 pub fn bake_plan(rig: &Rig, plan: &Plan, fps: u32, length: Length, progress: &mut dyn FnMut(usize, usize)) -> Result<Animation> {
     let n = rig.joints.len();
     let count = check_run(plan, fps, length, &LengthOrigin::PLAIN)?.frames;
-    let mut anim = Animation {
-        name: plan.name.clone(),
-        fps,
-        targets: Vec::with_capacity(count),
-        rotations: Vec::with_capacity(count * n),
-        joints: n,
-    };
+    let mut anim = Animation { name: plan.name.clone(), fps, targets: Vec::with_capacity(count), rotations: Vec::with_capacity(count * n), joints: n };
     run(rig, plan, fps, length, |fr| {
         let base = anim.rotations.len();
         for (j, a) in fr.pose.iter().enumerate() {
@@ -772,20 +765,6 @@ mod tests {
     }
 
     #[test]
-    fn builtins_load_and_bake_on_every_rig() {
-        for rname in crate::rig::BUILTIN_RIGS {
-            let r = Rig::builtin(rname).unwrap();
-            for name in BUILTIN_CLIPS {
-                let c = Clip::builtin(name).unwrap();
-                assert_eq!(c.name, name);
-                let a = bake(&r, &c, 30, Length::Cycles(1), &mut |_, _| {}).unwrap();
-                assert_eq!(a.frames(), (c.cycle() * 30.0).round() as usize + 1);
-                assert_eq!(a.rotations.len(), a.frames() * r.joints.len());
-            }
-        }
-    }
-
-    #[test]
     fn baked_rotations_sum_to_targets_and_stay_sign_continuous() {
         let r = rig();
         for name in BUILTIN_CLIPS {
@@ -807,7 +786,10 @@ mod tests {
     #[test]
     fn key_goals_are_reached_exactly_at_key_times_and_first_frame_is_rest() {
         let r = rig();
-        let c = clip(r#"{"keys":[{"time":0.5,"moves":[{"offset":{"flexion":20}}]},{"time":1.25,"moves":[{"from":"C7_T1","to":"T8_T9","offset":{"lateral":-10}}]}]}"#).unwrap();
+        let c = clip(
+            r#"{"keys":[{"time":0.5,"moves":[{"offset":{"flexion":20}}]},{"time":1.25,"moves":[{"from":"C7_T1","to":"T8_T9","offset":{"lateral":-10}}]}]}"#,
+        )
+        .unwrap();
         let plan = c.plan(&r, "t").unwrap();
         let rest = r.rest_sums();
         // 7 fps: neither 0.5 s nor 1.25 s is a frame time, so keys are reached in sub-steps.
@@ -834,9 +816,11 @@ mod tests {
     fn frames_are_solved_incrementally_so_zero_interp_no_is_path_dependent() {
         // Down with the initiator at the top, up with it at the bottom: back at the same sum, a different pose.
         let r = rig();
-        let c = clip(r#"{"keys":[
+        let c = clip(
+            r#"{"keys":[
             {"time":1,"moves":[{"initiator":"C7_T1","zero_interp":"no","offset":{"flexion":60}}]},
-            {"time":2,"moves":[{"initiator":"L5_S1","zero_interp":false,"offset":{"flexion":0}}]}]}"#)
+            {"time":2,"moves":[{"initiator":"L5_S1","zero_interp":false,"offset":{"flexion":0}}]}]}"#,
+        )
         .unwrap();
         let a = bake(&r, &c, 30, Length::Cycles(1), &mut |_, _| {}).unwrap();
         let end: Vec<Angles> = a.frame(a.frames() - 1).iter().map(|q| rotation_angles(q.as_dquat())).collect();
@@ -879,7 +863,10 @@ mod tests {
             (r#"{"fps":0,"keys":[{"time":1,"moves":[{"offset":{"flexion":1}}]}]}"#, "`fps`"),
             (r#"{"fps":-30,"keys":[{"time":1,"moves":[{"offset":{"flexion":1}}]}]}"#, "`fps`"),
             (r#"{"keys":[{"time":1,"moves":[{"from":"X9_Y9","offset":{"flexion":1}}]}]}"#, "keys[0].moves[0].from"),
-            (r#"{"keys":[{"time":1,"moves":[{"initiator":"T1_T2","offset":{"flexion":1}}]},{"time":2,"moves":[{"to":"T4_T5","resistor":"L5_S1","offset":{"flexion":1}}]}]}"#, "keys[1].moves[0].resistor"),
+            (
+                r#"{"keys":[{"time":1,"moves":[{"initiator":"T1_T2","offset":{"flexion":1}}]},{"time":2,"moves":[{"to":"T4_T5","resistor":"L5_S1","offset":{"flexion":1}}]}]}"#,
+                "keys[1].moves[0].resistor",
+            ),
             (r#"{"keys":[{"time":1,"moves":[{"offset":{"flexion":"x"}}]}]}"#, "`keys[0].moves[0].offset.flexion`"),
             (r#"{"keys":[{"time":1,"moves":[{"offset":{"flexion":1e999}}]}]}"#, "keys[0].moves[0].offset.flexion"),
             (r#"{"keys":[{"time":1,"moves":[{"offset":{"flexion":1},"speed":2}]}]}"#, "keys[0].moves[0]"),

@@ -2,8 +2,8 @@
 //!
 //! The joints sit at the flexion axes, in the posterior part of the body (the paper's spine at the back of
 //! every slice), so the torso's centroid lies in front of every bending axis. Bending forward therefore
-//! shortens the front and the enclosed volume shrinks (about −11 % with every joint at its flexion limit
-//! under plain linear-blend skinning), bending backward stretches it (+6 %). Soft tissue is incompressible:
+//! shortens the front and the enclosed volume shrinks (−10.5 … −13.4 % with every joint at its flexion limit
+//! under plain linear-blend skinning), bending backward stretches it (+5.0 … +6.3 %). Soft tissue is incompressible:
 //! a real belly swells as the spine flexes. This module adds that swelling as two sparse morph targets per
 //! joint, `flex_<J>` and `ext_<J>`, whose weights follow the joint's flexion:
 //!
@@ -46,14 +46,8 @@ pub const REACH: f64 = 2.5;
 const SMOOTHING: usize = 8;
 
 /// The paper's Figure 1–6 targets (flexion, axial, lateral sums, degrees): poses the fit checks for folds.
-pub const FIGURE_TARGETS: [[f64; 3]; 6] = [
-    [-52.0, 58.0, -7.0],
-    [-1.0, -60.0, -6.0],
-    [3.0, -42.0, 23.0],
-    [-10.0, 108.0, -45.0],
-    [18.0, 108.0, -68.0],
-    [-33.0, 39.0, 6.0],
-];
+pub const FIGURE_TARGETS: [[f64; 3]; 6] =
+    [[-52.0, 58.0, -7.0], [-1.0, -60.0, -6.0], [3.0, -42.0, 23.0], [-10.0, 108.0, -45.0], [18.0, 108.0, -68.0], [-33.0, 39.0, 6.0]];
 
 /// Adjacent triangles turning by more than this in a checked pose (degrees) damp the swelling round
 /// them (a margin below [`crate::meshcheck::FOLD_DEGREES`]).
@@ -83,25 +77,9 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     let bind_dihedral = topology.dihedrals(&mesh.positions, &mesh.indices);
     let checked: Vec<Vec<Angles>> = FIGURE_TARGETS
         .iter()
-        .filter_map(|t| {
-            crate::bend::bend(
-                rig,
-                &rig.rest_pose(),
-                &crate::bend::BendParams::new(rig.len(), Angles::from_array(*t)),
-            )
-            .ok()
-            .map(|r| r.joints)
-        })
+        .filter_map(|t| crate::bend::bend(rig, &rig.rest_pose(), &crate::bend::BendParams::new(rig.len(), Angles::from_array(*t))).ok().map(|r| r.joints))
         .collect();
-    let plain: Vec<Vec<f64>> = checked
-        .iter()
-        .map(|p| {
-            topology.dihedrals(
-                &torso::skin(mesh, &bind, &skel.pose_world(p)),
-                &mesh.indices,
-            )
-        })
-        .collect();
+    let plain: Vec<Vec<f64>> = checked.iter().map(|p| topology.dihedrals(&torso::skin(mesh, &bind, &skel.pose_world(p)), &mesh.indices)).collect();
     let mut mask = vec![1.0; nv];
     let mut morphs = fit(rig, skel, mesh, &neighbours, &mask);
     for _ in 0..DAMPING_ROUNDS {
@@ -110,10 +88,7 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
         for (pose, d_plain) in checked.iter().zip(&plain) {
             let mut m = mesh.clone();
             m.positions = apply(&mesh.positions, &morphs, &weights(rig, pose));
-            let d = topology.dihedrals(
-                &torso::skin(&m, &bind, &skel.pose_world(pose)),
-                &mesh.indices,
-            );
+            let d = topology.dihedrals(&torso::skin(&m, &bind, &skel.pose_world(pose)), &mesh.indices);
             for (k, &(a, b)) in topology.adjacent_pairs().iter().enumerate() {
                 // Only folds the shapes make (or deepen), not those of the bind mesh or of plain skinning.
                 if d[k] > FOLD_MARGIN && d[k] > bind_dihedral[k] + 1.0 && d[k] > d_plain[k] + 1.0 {
@@ -140,13 +115,7 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
 }
 
 /// The shapes of [`build`] for a damping mask (one factor per vertex).
-fn fit(
-    rig: &Rig,
-    skel: &Skeleton,
-    mesh: &TorsoMesh,
-    neighbours: &[Vec<u32>],
-    mask: &[f64],
-) -> Vec<Morph> {
+fn fit(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh, neighbours: &[Vec<u32>], mask: &[f64]) -> Vec<Morph> {
     let nv = mesh.positions.len();
     let bind = skel.pose_world(&rig.rest_pose());
     let bind_inv: Vec<DAffine3> = bind.iter().map(|b| b.inverse()).collect();
@@ -159,24 +128,15 @@ fn fit(
             let (j, side) = (k / 2, k % 2);
             let joint = &rig.joints[j];
             let seam = skel.node_of_joint(j) as f64 - 0.5;
-            let (prefix, limit) = if side == 0 {
-                ("flex", joint.limits.flexion[1])
-            } else {
-                ("ext", joint.limits.flexion[0])
-            };
+            let (prefix, limit) = if side == 0 { ("flex", joint.limits.flexion[1]) } else { ("ext", joint.limits.flexion[0]) };
             {
                 let mut pose = rest.clone();
                 pose[j].flexion = limit;
                 let world = skel.pose_world(&pose);
-                let skinning: Vec<DAffine3> =
-                    world.iter().zip(&bind_inv).map(|(w, b)| *w * *b).collect();
+                let skinning: Vec<DAffine3> = world.iter().zip(&bind_inv).map(|(w, b)| *w * *b).collect();
                 let bent = skin_with(mesh, &mesh.positions, &skinning);
                 let ratio = area_ratios(&mesh.positions, &bent, &mesh.indices);
-                let mut amp: Vec<f64> = (0..nv)
-                    .map(|i| {
-                        window((sigma[i] - seam) / REACH) * ratio[i].min(1.0).powi(2) * mask[i]
-                    })
-                    .collect();
+                let mut amp: Vec<f64> = (0..nv).map(|i| window((sigma[i] - seam) / REACH) * ratio[i].min(1.0).powi(2) * mask[i]).collect();
                 smooth(&mut amp, neighbours, SMOOTHING);
                 let mut indices = Vec::new();
                 let mut unit = Vec::new();
@@ -201,16 +161,8 @@ fn fit(
                 let v_bent = torso::volume(&bent, &mesh.indices);
                 let v_shaped = torso::volume(&skin_with(mesh, &shaped, &skinning), &mesh.indices);
                 let (d_bent, d_shape) = (v_bent - v0, v_shaped - v_bent);
-                let s = if d_shape.abs() > 1e-12 * v0.abs().max(1e-9) {
-                    (-d_bent / d_shape) as f32
-                } else {
-                    0.0
-                };
-                Morph {
-                    name: format!("{prefix}_{}", joint.name),
-                    indices,
-                    offsets: unit.iter().map(|u| *u * s).collect(),
-                }
+                let s = if d_shape.abs() > 1e-12 * v0.abs().max(1e-9) { (-d_bent / d_shape) as f32 } else { 0.0 };
+                Morph { name: format!("{prefix}_{}", joint.name), indices, offsets: unit.iter().map(|u| *u * s).collect() }
             }
         })
         .collect();
@@ -228,11 +180,7 @@ fn skin_with(mesh: &TorsoMesh, positions: &[Vec3], skinning: &[DAffine3]) -> Vec
         .zip(mesh.joints.iter().zip(&mesh.weights))
         .map(|(p, (js, ws))| {
             let p = p.as_dvec3();
-            (0..4)
-                .filter(|&k| ws[k] != 0.0)
-                .map(|k| f64::from(ws[k]) * skinning[js[k] as usize].transform_point3(p))
-                .sum::<DVec3>()
-                .as_vec3()
+            (0..4).filter(|&k| ws[k] != 0.0).map(|k| f64::from(ws[k]) * skinning[js[k] as usize].transform_point3(p)).sum::<DVec3>().as_vec3()
         })
         .collect()
 }
@@ -251,24 +199,12 @@ pub fn spine_coordinates(skel: &Skeleton, mesh: &TorsoMesh) -> Vec<f64> {
         }
         k
     };
-    mesh.joints
-        .iter()
-        .zip(&mesh.weights)
-        .map(|(js, ws)| {
-            (0..4)
-                .map(|k| f64::from(ws[k]) * chain(js[k] as usize) as f64)
-                .sum()
-        })
-        .collect()
+    mesh.joints.iter().zip(&mesh.weights).map(|(js, ws)| (0..4).map(|k| f64::from(ws[k]) * chain(js[k] as usize) as f64).sum()).collect()
 }
 
 /// `cos²(πx/2)` on `|x| < 1`, else 0: a smooth (C¹) bump of height 1 and half-width 1.
 fn window(x: f64) -> f64 {
-    if x.abs() >= 1.0 {
-        0.0
-    } else {
-        (std::f64::consts::FRAC_PI_2 * x).cos().powi(2)
-    }
+    if x.abs() >= 1.0 { 0.0 } else { (std::f64::consts::FRAC_PI_2 * x).cos().powi(2) }
 }
 
 /// Per vertex, the area of its triangles after deformation over their area before (1 = unchanged,
@@ -286,9 +222,7 @@ fn area_ratios(before: &[Vec3], after: &[Vec3], indices: &[u32]) -> Vec<f64> {
             sums[i as usize].1 += a0;
         }
     }
-    sums.iter()
-        .map(|&(a1, a0)| if a0 > 0.0 { a1 / a0 } else { 1.0 })
-        .collect()
+    sums.iter().map(|&(a1, a0)| if a0 > 0.0 { a1 / a0 } else { 1.0 }).collect()
 }
 
 /// The vertices sharing an edge with each vertex.
@@ -327,7 +261,7 @@ pub fn weights(rig: &Rig, angles: &[Angles]) -> Vec<f32> {
     weights_of_flexion(rig, angles.iter().map(|a| a.flexion))
 }
 
-/// The morph weights of one key of local joint rotations (rig order). Only the flexion of the contract's
+/// The morph weights of one key of local joint rotations (rig order). Only the flexion of the
 /// YXZ split is needed: for `q = qy·qx·qz`, `sin(flexion) = 2(w·x − y·z)`.
 pub fn weights_of_rotations(rig: &Rig, rotations: &[Quat]) -> Vec<f32> {
     weights_of_flexion(rig, rotations.iter().map(|q| flexion_of(*q)))
@@ -336,10 +270,7 @@ pub fn weights_of_rotations(rig: &Rig, rotations: &[Quat]) -> Vec<f32> {
 /// The flexion angle (degrees) of a unit joint rotation `q = qy(axial)·qx(flexion)·qz(lateral)`, in f32
 /// (exact enough for weights written as f32, and cheap on long clips).
 pub fn flexion_of(q: Quat) -> f64 {
-    (2.0 * (q.w * q.x - q.y * q.z))
-        .clamp(-1.0, 1.0)
-        .asin()
-        .to_degrees() as f64
+    (2.0 * (q.w * q.x - q.y * q.z)).clamp(-1.0, 1.0).asin().to_degrees() as f64
 }
 
 fn weights_of_flexion(rig: &Rig, flexion: impl Iterator<Item = f64>) -> Vec<f32> {
@@ -347,16 +278,8 @@ fn weights_of_flexion(rig: &Rig, flexion: impl Iterator<Item = f64>) -> Vec<f32>
     for (j, f) in rig.joints.iter().zip(flexion) {
         let [lo, hi] = j.limits.flexion;
         let d = f - j.rest.flexion;
-        let flex = if d > 0.0 && hi > j.rest.flexion {
-            (d / (hi - j.rest.flexion)).min(1.0)
-        } else {
-            0.0
-        };
-        let ext = if d < 0.0 && j.rest.flexion > lo {
-            (-d / (j.rest.flexion - lo)).min(1.0)
-        } else {
-            0.0
-        };
+        let flex = if d > 0.0 && hi > j.rest.flexion { (d / (hi - j.rest.flexion)).min(1.0) } else { 0.0 };
+        let ext = if d < 0.0 && j.rest.flexion > lo { (-d / (j.rest.flexion - lo)).min(1.0) } else { 0.0 };
         out.push(flex as f32);
         out.push(ext as f32);
     }
@@ -411,47 +334,16 @@ mod tests {
                     .collect();
                 poses.push((format!("every {} at {what}", d.name()), p));
             }
-            poses.push((
-                format!("everything at {what}"),
-                rig.joints
-                    .iter()
-                    .map(|j| {
-                        if lim == 0 {
-                            j.limits.min()
-                        } else {
-                            j.limits.max()
-                        }
-                    })
-                    .collect(),
-            ));
+            poses.push((format!("everything at {what}"), rig.joints.iter().map(|j| if lim == 0 { j.limits.min() } else { j.limits.max() }).collect()));
         }
         for t in [[-52.0, 58.0, -7.0], [18.0, 108.0, -68.0], [85.0, 0.0, 0.0]] {
-            poses.push((
-                format!("bend {t:?}"),
-                bend(
-                    &rig,
-                    &rig.rest_pose(),
-                    &BendParams::new(rig.len(), Angles::from_array(t)),
-                )
-                .unwrap()
-                .joints,
-            ));
+            poses.push((format!("bend {t:?}"), bend(&rig, &rig.rest_pose(), &BendParams::new(rig.len(), Angles::from_array(t))).unwrap().joints));
         }
-        let plain_worst = poses
-            .iter()
-            .map(|(_, p)| vol(p, false).abs())
-            .fold(0.0, f64::max);
-        assert!(
-            plain_worst > 0.05,
-            "{name}: plain skinning should lose > 5 % somewhere (else this test proves nothing): {plain_worst}"
-        );
+        let plain_worst = poses.iter().map(|(_, p)| vol(p, false).abs()).fold(0.0, f64::max);
+        assert!(plain_worst > 0.05, "{name}: plain skinning should lose > 5 % somewhere (else this test proves nothing): {plain_worst}");
         for (what, p) in &poses {
             let dv = vol(p, true);
-            assert!(
-                dv.abs() < 0.05,
-                "{name}: {what}: volume changes {:.2} % with correctives",
-                dv * 100.0
-            );
+            assert!(dv.abs() < 0.05, "{name}: {what}: volume changes {:.2} % with correctives", dv * 100.0);
         }
         // At rest every weight is 0, so the corrected mesh is the bind mesh.
         assert!(weights(&rig, &rig.rest_pose()).iter().all(|&w| w == 0.0));
@@ -459,35 +351,17 @@ mod tests {
 
     #[test]
     fn correctives_keep_the_volume_within_5_percent_at_the_extremes() {
-        for r in [
-            "adult-average",
-            "male-95",
-            "female-5",
-            "rigs/cervical-25.json",
-        ] {
+        for r in ["adult-average", "male-95", "female-5", "rigs/cervical-25.json"] {
             check_rig(r);
         }
     }
 
     #[test]
     fn flexion_of_a_quaternion_matches_the_yxz_split() {
-        for &(f, a, l) in &[
-            (10.0, 20.0, -30.0),
-            (-52.0, 58.0, -7.0),
-            (85.0, -40.0, 60.0),
-            (0.0, 170.0, 0.0),
-            (-89.0, 5.0, 5.0),
-        ] {
+        for &(f, a, l) in &[(10.0, 20.0, -30.0), (-52.0, 58.0, -7.0), (85.0, -40.0, 60.0), (0.0, 170.0, 0.0), (-89.0, 5.0, 5.0)] {
             let q = crate::pose::joint_rotation(Angles::new(f, a, l)).as_quat();
-            assert!(
-                (flexion_of(q) - f).abs() < 1e-3,
-                "{f} {a} {l}: {}",
-                flexion_of(q)
-            );
-            assert!(
-                (flexion_of(-q) - f).abs() < 1e-3,
-                "sign of q must not matter"
-            );
+            assert!((flexion_of(q) - f).abs() < 1e-3, "{f} {a} {l}: {}", flexion_of(q));
+            assert!((flexion_of(-q) - f).abs() < 1e-3, "sign of q must not matter");
         }
     }
 
@@ -495,12 +369,14 @@ mod tests {
     fn weights_are_fractions_of_the_range_beyond_rest() {
         let rig = Rig::default_rig();
         let mut pose = rig.rest_pose();
-        let j = &rig.joints[16];
-        pose[16].flexion = j.rest.flexion + 0.5 * (j.limits.flexion[1] - j.rest.flexion);
-        pose[3].flexion = j.limits.flexion[0].max(rig.joints[3].limits.flexion[0]);
+        // Joint k half way from rest to its flexion limit, joint 3 at its own extension limit.
+        let k = rig.len() - 2;
+        let j = &rig.joints[k];
+        pose[k].flexion = j.rest.flexion + 0.5 * (j.limits.flexion[1] - j.rest.flexion);
+        pose[3].flexion = rig.joints[3].limits.flexion[0];
         let w = weights(&rig, &pose);
-        assert!((w[32] - 0.5).abs() < 1e-6 && w[33] == 0.0);
-        assert!(w[7] > 0.0 && w[6] == 0.0);
+        assert!((w[2 * k] - 0.5).abs() < 1e-6 && w[2 * k + 1] == 0.0, "flex/ext of joint {k}: {} {}", w[2 * k], w[2 * k + 1]);
+        assert!((w[7] - 1.0).abs() < 1e-6 && w[6] == 0.0, "flex/ext of joint 3: {} {}", w[6], w[7]);
         assert!(w.iter().all(|&x| (0.0..=1.0).contains(&x)));
     }
 }

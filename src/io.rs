@@ -1,4 +1,5 @@
-//! Whole-or-nothing file output: write to a temporary file beside the destination, then rename.
+//! Files in and out: reading a rig, clip or manifest as UTF-8 text, and whole-or-nothing output (write
+//! to a temporary file beside the destination, then rename).
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -205,7 +206,11 @@ pub fn read_text(path: &Path) -> Result<String> {
     let io = |error| Error::Io { path: path.into(), action: "reading", error };
     let limit = crate::limits::get().file_bytes;
     let too_big = |n: String| {
-        Error::invalid(&file, "(file)", format!("is {n} bytes, more than the {limit} bytes an input file may have (limit `file_bytes`); split it or check that it is the right file"))
+        Error::invalid(
+            &file,
+            "(file)",
+            format!("is {n} bytes, more than the {limit} bytes an input file may have (limit `file_bytes`); split it or check that it is the right file"),
+        )
     };
     let meta = std::fs::metadata(path).map_err(io)?;
     if !meta.is_file() {
@@ -230,7 +235,11 @@ pub fn read_text(path: &Path) -> Result<String> {
     if let Some(offset) = text.find('\0') {
         let line = text[..offset].matches('\n').count() + 1;
         let column = offset - text[..offset].rfind('\n').map_or(0, |i| i + 1) + 1;
-        return Err(Error::invalid(&file, "(file)", format!("has a NUL byte at offset {offset} (line {line}, column {column}); JSON text has none, so the file is damaged or not JSON")));
+        return Err(Error::invalid(
+            &file,
+            "(file)",
+            format!("has a NUL byte at offset {offset} (line {line}, column {column}); JSON text has none, so the file is damaged or not JSON"),
+        ));
     }
     Ok(text)
 }

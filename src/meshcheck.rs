@@ -45,25 +45,13 @@ impl Topology {
                 *id_of.entry(p.to_array().map(f32::to_bits)).or_insert(n)
             })
             .collect();
-        let tris: Vec<[u32; 3]> = indices
-            .chunks_exact(3)
-            .map(|t| {
-                [
-                    weld[t[0] as usize],
-                    weld[t[1] as usize],
-                    weld[t[2] as usize],
-                ]
-            })
-            .collect();
+        let tris: Vec<[u32; 3]> = indices.chunks_exact(3).map(|t| [weld[t[0] as usize], weld[t[1] as usize], weld[t[2] as usize]]).collect();
         let mut by_edge: HashMap<(u32, u32), Vec<u32>> = HashMap::new();
         for (t, tri) in tris.iter().enumerate() {
             for k in 0..3 {
                 let (a, b) = (tri[k], tri[(k + 1) % 3]);
                 if a != b {
-                    by_edge
-                        .entry((a.min(b), a.max(b)))
-                        .or_default()
-                        .push(t as u32);
+                    by_edge.entry((a.min(b), a.max(b))).or_default().push(t as u32);
                 }
             }
         }
@@ -94,11 +82,7 @@ impl Topology {
             .iter()
             .map(|&(a, b)| {
                 let (na, nb) = (normals[a as usize], normals[b as usize]);
-                if na == DVec3::ZERO || nb == DVec3::ZERO {
-                    0.0
-                } else {
-                    na.dot(nb).clamp(-1.0, 1.0).acos().to_degrees()
-                }
+                if na == DVec3::ZERO || nb == DVec3::ZERO { 0.0 } else { na.dot(nb).clamp(-1.0, 1.0).acos().to_degrees() }
             })
             .collect()
     }
@@ -110,12 +94,7 @@ impl Topology {
 
     /// The adjacent pairs whose normals turn by more than `limit` degrees.
     pub fn folds(&self, positions: &[Vec3], indices: &[u32], limit: f64) -> Vec<(u32, u32)> {
-        self.dihedrals(positions, indices)
-            .iter()
-            .zip(&self.adjacent)
-            .filter(|(d, _)| **d > limit)
-            .map(|(_, p)| *p)
-            .collect()
+        self.dihedrals(positions, indices).iter().zip(&self.adjacent).filter(|(d, _)| **d > limit).map(|(_, p)| *p).collect()
     }
 
     /// Every pair of triangles (triangle numbers, `a < b`) that share no (welded) vertex and intersect,
@@ -126,19 +105,14 @@ impl Topology {
         if nt < 2 {
             return Vec::new();
         }
-        let corner = |t: usize| -> [DVec3; 3] {
-            [0, 1, 2].map(|k| positions[indices[3 * t + k] as usize].as_dvec3())
-        };
+        let corner = |t: usize| -> [DVec3; 3] { [0, 1, 2].map(|k| positions[indices[3 * t + k] as usize].as_dvec3()) };
         let boxes: Vec<(DVec3, DVec3)> = (0..nt)
             .map(|t| {
                 let c = corner(t);
                 (c[0].min(c[1]).min(c[2]), c[0].max(c[1]).max(c[2]))
             })
             .collect();
-        let (lo, hi) = boxes.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(l, h), b| (l.min(b.0), h.max(b.1)),
-        );
+        let (lo, hi) = boxes.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(l, h), b| (l.min(b.0), h.max(b.1)));
         let mean_edge = (0..nt)
             .map(|t| {
                 let c = corner(t);
@@ -146,16 +120,9 @@ impl Topology {
             })
             .sum::<f64>()
             / (3 * nt) as f64;
-        let cell = (2.0 * mean_edge)
-            .max((hi - lo).max_element() / 256.0)
-            .max(1e-9);
+        let cell = (2.0 * mean_edge).max((hi - lo).max_element() / 256.0).max(1e-9);
         let dims = ((hi - lo) / cell).floor().as_ivec3() + 1;
-        let cell_of = |p: DVec3| {
-            ((p - lo) / cell)
-                .floor()
-                .as_ivec3()
-                .clamp(glam::IVec3::ZERO, dims - 1)
-        };
+        let cell_of = |p: DVec3| ((p - lo) / cell).floor().as_ivec3().clamp(glam::IVec3::ZERO, dims - 1);
         let mut grid: HashMap<(i32, i32, i32), Vec<u32>> = HashMap::new();
         for (t, b) in boxes.iter().enumerate() {
             let (a, z) = (cell_of(b.0), cell_of(b.1));
@@ -210,21 +177,9 @@ impl Baseline {
     /// The baseline of a bind mesh (`positions`, triangle list `indices`).
     pub fn new(positions: &[Vec3], indices: &[u32]) -> Baseline {
         let topology = Topology::new(positions, indices);
-        let folded = topology
-            .folds(positions, indices, FOLD_DEGREES)
-            .into_iter()
-            .collect();
-        let intersecting = topology
-            .intersections(positions, indices)
-            .into_iter()
-            .collect();
-        Baseline {
-            volume: volume(positions, indices),
-            topology,
-            indices: indices.to_vec(),
-            folded,
-            intersecting,
-        }
+        let folded = topology.folds(positions, indices, FOLD_DEGREES).into_iter().collect();
+        let intersecting = topology.intersections(positions, indices).into_iter().collect();
+        Baseline { volume: volume(positions, indices), topology, indices: indices.to_vec(), folded, intersecting }
     }
 
     /// The topology of the bind mesh.
@@ -242,42 +197,20 @@ impl Baseline {
     pub fn check(&self, positions: &[Vec3]) -> Quality {
         let d = self.topology.dihedrals(positions, &self.indices);
         let max_dihedral = d.iter().copied().fold(0.0, f64::max);
-        let folds = d
-            .iter()
-            .zip(self.topology.adjacent_pairs())
-            .filter(|(a, p)| **a > FOLD_DEGREES && !self.folded.contains(p))
-            .count();
-        let intersections = self
-            .topology
-            .intersections(positions, &self.indices)
-            .iter()
-            .filter(|p| !self.intersecting.contains(p))
-            .count();
-        Quality {
-            max_dihedral,
-            folds,
-            intersections,
-            volume_change: volume(positions, &self.indices) / self.volume - 1.0,
-        }
+        let folds = d.iter().zip(self.topology.adjacent_pairs()).filter(|(a, p)| **a > FOLD_DEGREES && !self.folded.contains(p)).count();
+        let intersections = self.topology.intersections(positions, &self.indices).iter().filter(|p| !self.intersecting.contains(p)).count();
+        Quality { max_dihedral, folds, intersections, volume_change: volume(positions, &self.indices) / self.volume - 1.0 }
     }
 
     /// The new folds of `positions`: adjacent pairs (triangle numbers) and their angle, degrees.
     pub fn new_folds(&self, positions: &[Vec3]) -> Vec<((u32, u32), f64)> {
         let d = self.topology.dihedrals(positions, &self.indices);
-        d.iter()
-            .zip(self.topology.adjacent_pairs())
-            .filter(|(a, p)| **a > FOLD_DEGREES && !self.folded.contains(p))
-            .map(|(a, p)| (*p, *a))
-            .collect()
+        d.iter().zip(self.topology.adjacent_pairs()).filter(|(a, p)| **a > FOLD_DEGREES && !self.folded.contains(p)).map(|(a, p)| (*p, *a)).collect()
     }
 
     /// The new intersecting pairs of `positions` (triangle numbers).
     pub fn new_intersections(&self, positions: &[Vec3]) -> Vec<(u32, u32)> {
-        self.topology
-            .intersections(positions, &self.indices)
-            .into_iter()
-            .filter(|p| !self.intersecting.contains(p))
-            .collect()
+        self.topology.intersections(positions, &self.indices).into_iter().filter(|p| !self.intersecting.contains(p)).collect()
     }
 }
 
@@ -308,8 +241,7 @@ pub fn face_normals(positions: &[Vec3], indices: &[u32]) -> Vec<DVec3> {
 /// Whether two triangles intersect: some edge of one crosses the other (for triangles not in one plane,
 /// the segment where they meet ends on edges, so this finds every crossing).
 pub fn triangles_intersect(a: &[DVec3; 3], b: &[DVec3; 3]) -> bool {
-    (0..3).any(|k| segment_hits_triangle(a[k], a[(k + 1) % 3], b))
-        || (0..3).any(|k| segment_hits_triangle(b[k], b[(k + 1) % 3], a))
+    (0..3).any(|k| segment_hits_triangle(a[k], a[(k + 1) % 3], b)) || (0..3).any(|k| segment_hits_triangle(b[k], b[(k + 1) % 3], a))
 }
 
 /// Whether the segment `p–q` crosses the triangle `t` (Möller–Trumbore, parameters strictly inside).
@@ -342,40 +274,18 @@ mod tests {
     use super::*;
 
     fn cube() -> (Vec<Vec3>, Vec<u32>) {
-        let p: Vec<Vec3> = (0..8)
-            .map(|i| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32))
-            .collect();
-        let quads = [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ];
-        (
-            p,
-            quads
-                .iter()
-                .flat_map(|q| [q[0], q[1], q[2], q[0], q[2], q[3]])
-                .collect(),
-        )
+        let p: Vec<Vec3> = (0..8).map(|i| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32)).collect();
+        let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+        (p, quads.iter().flat_map(|q| [q[0], q[1], q[2], q[0], q[2], q[3]]).collect())
     }
 
     #[test]
     fn a_cube_has_right_angles_no_intersections_and_unit_volume() {
         let (p, idx) = cube();
         let base = Baseline::new(&p, &idx);
-        assert_eq!(
-            base.topology().adjacent_pairs().len(),
-            18,
-            "12 triangles, 18 edges"
-        );
+        assert_eq!(base.topology().adjacent_pairs().len(), 18, "12 triangles, 18 edges");
         let d = base.topology().dihedrals(&p, &idx);
-        assert!(
-            d.iter().all(|a| a.abs() < 1e-9 || (a - 90.0).abs() < 1e-9),
-            "{d:?}"
-        );
+        assert!(d.iter().all(|a| a.abs() < 1e-9 || (a - 90.0).abs() < 1e-9), "{d:?}");
         let q = base.check(&p);
         assert_eq!((q.folds, q.intersections), (0, 0));
         assert!((base.volume() - 1.0).abs() < 1e-12 && q.volume_change.abs() < 1e-12);
@@ -407,24 +317,13 @@ mod tests {
         let q = base.check(&pos);
         assert!(q.intersections >= 4, "{q:?}");
         assert_eq!(q.folds, 0, "moving a whole cube folds nothing");
-        assert!(
-            base.new_intersections(&pos)
-                .iter()
-                .all(|&(a, b)| a < 12 && b >= 12)
-        );
+        assert!(base.new_intersections(&pos).iter().all(|&(a, b)| a < 12 && b >= 12));
     }
 
     #[test]
     fn welded_seams_and_crossing_triangles() {
         // Two triangles of one quad, the shared edge's vertices duplicated (a UV seam): still adjacent.
-        let p = vec![
-            Vec3::ZERO,
-            Vec3::X,
-            Vec3::Y,
-            Vec3::X,
-            Vec3::Y,
-            Vec3::new(1.0, 1.0, 0.0),
-        ];
+        let p = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::X, Vec3::Y, Vec3::new(1.0, 1.0, 0.0)];
         let t = Topology::new(&p, &[0, 1, 2, 3, 5, 4]);
         assert_eq!(t.adjacent_pairs(), &[(0, 1)]);
         // Folding the second onto the first: 180°.
@@ -432,17 +331,9 @@ mod tests {
         f[5] = Vec3::new(0.0, 0.0, 0.0) + Vec3::new(0.2, 0.2, 0.0);
         assert!((t.dihedrals(&f, &[0, 1, 2, 3, 5, 4])[0] - 180.0).abs() < 1e-6);
         let a = [DVec3::ZERO, DVec3::X, DVec3::Y];
-        let through = [
-            DVec3::new(0.2, 0.2, -1.0),
-            DVec3::new(0.2, 0.2, 1.0),
-            DVec3::new(0.3, 2.0, 0.0),
-        ];
+        let through = [DVec3::new(0.2, 0.2, -1.0), DVec3::new(0.2, 0.2, 1.0), DVec3::new(0.3, 2.0, 0.0)];
         assert!(triangles_intersect(&a, &through));
-        let beside = [
-            DVec3::new(2.0, 0.2, -1.0),
-            DVec3::new(2.0, 0.2, 1.0),
-            DVec3::new(2.1, 2.0, 0.0),
-        ];
+        let beside = [DVec3::new(2.0, 0.2, -1.0), DVec3::new(2.0, 0.2, 1.0), DVec3::new(2.1, 2.0, 0.0)];
         assert!(!triangles_intersect(&a, &beside));
     }
 }

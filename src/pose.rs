@@ -24,7 +24,7 @@ pub fn joint_rotation(a: Angles) -> DQuat {
     DQuat::from_euler(EulerRot::YXZ, a.axial.to_radians(), a.flexion.to_radians(), a.lateral.to_radians())
 }
 
-/// Splits a local rotation back into angles (degrees) by the contract's YXZ order; the inverse of
+/// Splits a local rotation back into angles (degrees) by the YXZ order; the inverse of
 /// [`joint_rotation`] for flexion within ±90°.
 pub fn rotation_angles(q: DQuat) -> Angles {
     let (y, x, z) = q.to_euler(EulerRot::YXZ);
@@ -174,7 +174,7 @@ pub fn forward_kinematics(parents: &[Option<usize>], offsets: &[DVec3], locals: 
     }
 }
 
-/// One joint's angles with its name, as in the contract's pose JSON.
+/// One joint's angles with its name, as in the pose JSON (ARCHITECTURE.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NamedAngles {
@@ -188,7 +188,7 @@ pub struct NamedAngles {
     pub lateral: f64,
 }
 
-/// The contract's pose document: what `spinerig bend --json` prints and `--current` reads.
+/// The pose document (ARCHITECTURE.md): what `spinerig bend --json` prints and `--current` reads.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PoseDoc {
@@ -208,12 +208,7 @@ pub struct PoseDoc {
 impl PoseDoc {
     /// The document of a bend result.
     pub fn from_bend(rig: &Rig, r: &BendResult) -> PoseDoc {
-        PoseDoc {
-            target: Some(r.target),
-            sum: Some(r.sum),
-            reached: Some(r.reached),
-            joints: name_angles(rig, &r.joints),
-        }
+        PoseDoc { target: Some(r.target), sum: Some(r.sum), reached: Some(r.reached), joints: name_angles(rig, &r.joints) }
     }
 
     /// Parses a pose document and returns its angles in rig order; every rig joint must appear once.
@@ -255,16 +250,14 @@ impl PoseDoc {
         }
         out.iter()
             .enumerate()
-            .map(|(i, a)| a.ok_or_else(|| Error::invalid(file, "joints", format!("lacks joint `{}` of rig `{}`; list every joint", rig.joints[i].name, rig.name))))
+            .map(|(i, a)| {
+                a.ok_or_else(|| Error::invalid(file, "joints", format!("lacks joint `{}` of rig `{}`; list every joint", rig.joints[i].name, rig.name)))
+            })
             .collect()
     }
 }
 
 /// Pairs angles (rig order) with the rig's joint names.
 pub fn name_angles(rig: &Rig, angles: &[Angles]) -> Vec<NamedAngles> {
-    rig.joints
-        .iter()
-        .zip(angles)
-        .map(|(j, a)| NamedAngles { name: j.name.clone(), flexion: a.flexion, axial: a.axial, lateral: a.lateral })
-        .collect()
+    rig.joints.iter().zip(angles).map(|(j, a)| NamedAngles { name: j.name.clone(), flexion: a.flexion, axial: a.axial, lateral: a.lateral }).collect()
 }

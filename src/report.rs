@@ -77,33 +77,12 @@ pub fn rig_table(rig: &Rig) -> String {
         m.weight_range_at(a.stature)[0],
         m.weight_range_at(a.stature)[1]
     );
-    let _ = writeln!(
-        s,
-        "{:<24} {:>10}  {:<22} {:>6} {:>7}",
-        "measurement", "mm", "ANSUR II column", "R²", "SD mm"
-    );
+    let _ = writeln!(s, "{:<24} {:>10}  {:<22} {:>6} {:>7}", "measurement", "mm", "ANSUR II column", "R²", "SD mm");
     for ((field, v), (_, reg)) in a.measurements().into_iter().zip(m.measurements.all()) {
-        let _ = writeln!(
-            s,
-            "{:<24} {:>10}  {:<22} {:>6.3} {:>7.1}",
-            field,
-            exact(v * 1000.0),
-            reg.column,
-            reg.r2,
-            reg.sd * 1000.0
-        );
+        let _ = writeln!(s, "{:<24} {:>10}  {:<22} {:>6.3} {:>7.1}", field, exact(v * 1000.0), reg.column, reg.r2, reg.sd * 1000.0);
     }
-    for (field, v) in [
-        ("sacrum_height", a.sacrum_height),
-        ("head_height", a.head_height),
-        ("back_depth", a.back_depth),
-    ] {
-        let _ = writeln!(
-            s,
-            "{:<24} {:>10}  (derived, see source)",
-            field,
-            exact(v * 1000.0)
-        );
+    for (field, v) in [("sacrum_height", a.sacrum_height), ("head_height", a.head_height), ("back_depth", a.back_depth)] {
+        let _ = writeln!(s, "{:<24} {:>10}  (derived, see source)", field, exact(v * 1000.0));
     }
     let _ = writeln!(s);
     let _ = writeln!(s, "{:<6} {:>8} {:>8} {:>8}  source", "vert.", "width", "height", "depth");

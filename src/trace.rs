@@ -1,5 +1,5 @@
 //! Site traces: the world paths of the head site and chosen joints while a clip plays (the paper's
-//! Figures 7–14 draw them), written as CSV or as an SVG with a side view (z–y) and a front view (x–y).
+//! Figures 7–14 draw them), written as CSV or as an SVG with a side view (z–y), a front view (x–y) and a top view (z–x).
 //! Positions come from forward kinematics (`Skeleton::pose_world`) of every frame; metres, glTF axes
 //! (+Y up, the figure faces +Z, +X to the figure's left).
 
@@ -9,7 +9,7 @@ use std::io::Write;
 use glam::DVec3;
 
 use crate::clip::{Length, Plan, run};
-use crate::error::{Error, Result};
+use crate::error::{Error, FieldPath, Kind, Result, Source};
 use crate::pose::Skeleton;
 use crate::rig::Rig;
 
@@ -31,7 +31,7 @@ pub fn sites(rig: &Rig, skel: &Skeleton, names: &[String]) -> Result<Vec<Site>> 
         } else if s.eq_ignore_ascii_case("sacrum") {
             Site { name: "sacrum".into(), node: 0 }
         } else {
-            let j = rig.joint_index(s, "--site")?;
+            let j = rig.joint_index(s).map_err(|p| Error::Invalid { input: Source::Arguments, problems: vec![p.under(&FieldPath::from("site"))] })?;
             Site { name: rig.joints[j].name.clone(), node: skel.node_of_joint(j) }
         };
         if !out.iter().any(|o| o.node == site.node) {
@@ -149,7 +149,7 @@ pub fn write_file(path: &std::path::Path, trace: &Trace) -> Result<()> {
             let text = trace.svg();
             crate::io::write_atomic(path, |w| w.write_all(text.as_bytes()).map_err(crate::io::write_error(path)))
         }
-        _ => Err(Error::invalid(path.display().to_string(), "-o", "has an extension trace cannot write; use .svg or .csv")),
+        _ => Err(Error::at(Source::Arguments, "output", Kind::Form, format!("`{}` has an extension trace cannot write; use .svg or .csv", path.display()))),
     }
 }
 
@@ -354,17 +354,13 @@ pub fn self_crossings(path: &[[f64; 2]]) -> Vec<Crossing> {
 /// Signed area of a closed polygon (the last point joins the first), counter-clockwise positive.
 pub fn signed_area(ring: &[[f64; 2]]) -> f64 {
     let n = ring.len();
-    (0..n).map(|k| {
-        let (a, b) = (ring[k], ring[(k + 1) % n]);
-        a[0] * b[1] - b[0] * a[1]
-    })
-    .sum::<f64>()
+    (0..n)
+        .map(|k| {
+            let (a, b) = (ring[k], ring[(k + 1) % n]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum::<f64>()
         / 2.0
-}
-
-/// The side view (z, y) of a path.
-pub fn side_view(path: &[DVec3]) -> Vec<[f64; 2]> {
-    path.iter().map(|p| [p.z, p.y]).collect()
 }
 
 #[cfg(test)]
@@ -399,11 +395,12 @@ mod tests {
         let mut lp: Vec<[f64; 2]> = (0..=50).map(|k| [k as f64 * 0.01, 0.0]).collect();
         lp.extend((0..=50).rev().map(|k| [k as f64 * 0.01, 0.05]));
         assert!(self_crossings(&lp).is_empty());
-        let ellipse: Vec<[f64; 2]> = (0..100).map(|k| {
-            let t = k as f64 / 100.0 * std::f64::consts::TAU;
-            [2.0 * t.cos(), t.sin()]
-        })
-        .collect();
+        let ellipse: Vec<[f64; 2]> = (0..100)
+            .map(|k| {
+                let t = k as f64 / 100.0 * std::f64::consts::TAU;
+                [2.0 * t.cos(), t.sin()]
+            })
+            .collect();
         assert!(self_crossings(&ellipse).is_empty());
         // An X crosses.
         assert_eq!(self_crossings(&[[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]]).len(), 1);

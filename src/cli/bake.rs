@@ -70,7 +70,10 @@ pub fn run(c: BakeCli) -> Result<()> {
     for p in &c.output {
         let f = Format::of(p)?;
         if (c.target.skeleton.is_some() || c.onto.is_some()) && f != Format::Glb {
-            anyhow::bail!("{}: with --skeleton or --onto the output is the character file with the clips added, written as .glb; name it FILE.glb", p.display());
+            anyhow::bail!(
+                "{}: with --skeleton or --onto the output is the character file with the clips added, written as .glb; name it FILE.glb",
+                p.display()
+            );
         }
     }
     let mut inputs: Vec<_> = c.rig.input().into_iter().chain(c.clips.iter().filter_map(|s| clip_input(s))).collect();
@@ -107,11 +110,7 @@ pub fn run(c: BakeCli) -> Result<()> {
     for (plan, fps) in &plans {
         let bar = ProgressBar::hidden();
         if show {
-            bar.set_style(
-                ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} frames, {eta} left")
-                    .expect("valid template")
-                    .progress_chars("=> "),
-            );
+            bar.set_style(ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} frames, {eta} left").expect("valid template").progress_chars("=> "));
             bar.set_message(plan.name.clone());
         }
         let started = std::time::Instant::now();

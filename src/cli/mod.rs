@@ -42,7 +42,7 @@ enum Command {
 
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
-    match cli.command {
+    let done = match cli.command {
         Command::Rig(c) => rig::run(c),
         Command::Bend(c) => bend::run(c),
         Command::Pose(c) => pose::run(c),
@@ -50,5 +50,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Trace(c) => trace::run(c),
         Command::Batch(c) => batch::run(c),
         Command::Body(c) => body::run(c),
-    }
+    };
+    done.map_err(common::word_flags)
 }

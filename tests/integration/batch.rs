@@ -78,7 +78,8 @@ fn one_bad_entry_fails_alone_and_the_exit_code_says_so() {
 
 #[test]
 fn shards_partition_the_jobs() {
-    let m: Manifest = serde_json::from_str(r#"{"rigs": ["adult-average"], "statures": {"from": 1.5, "to": 1.9, "count": 11}, "clips": ["breathing", "roll"]}"#).unwrap();
+    let m: Manifest =
+        serde_json::from_str(r#"{"rigs": ["adult-average"], "statures": {"from": 1.5, "to": 1.9, "count": 11}, "clips": ["breathing", "roll"]}"#).unwrap();
     let all = m.jobs("m.json").unwrap();
     assert_eq!(all.len(), 22);
     let mut seen = Vec::new();
@@ -98,10 +99,9 @@ fn shards_partition_the_jobs() {
 /// wider in its POSITION bounds at the same stature; a weight the rig's sample lacks fails that job alone.
 #[test]
 fn weights_cross_statures_and_widen_the_body() {
-    let m: Manifest = serde_json::from_str(
-        r#"{"rigs": ["male-95"], "statures": [1.7, 1.9], "weights": {"from": 60, "to": 110, "count": 3}, "clips": ["breathing"]}"#,
-    )
-    .unwrap();
+    let m: Manifest =
+        serde_json::from_str(r#"{"rigs": ["male-95"], "statures": [1.7, 1.9], "weights": {"from": 60, "to": 110, "count": 3}, "clips": ["breathing"]}"#)
+            .unwrap();
     let jobs = m.jobs("m.json").unwrap();
     let files: Vec<&str> = jobs.iter().map(|j| j.file.as_str()).collect();
     assert_eq!(
@@ -128,31 +128,15 @@ fn weights_cross_statures_and_widen_the_body() {
     let r = run(&["batch", &mf, "-o", out.to_str().unwrap(), "--quiet"]);
     assert!(!r.status.success());
     let err = String::from_utf8_lossy(&r.stderr);
-    assert!(
-        err.contains("entries[2]") && err.contains("250 kg"),
-        "{err}"
-    );
-    assert_eq!(
-        listing(&out),
-        vec!["heavy.glb".to_string(), "light.glb".to_string()]
-    );
+    assert!(err.contains("entries[2]") && err.contains("250 kg"), "{err}");
+    assert_eq!(listing(&out), vec!["heavy.glb".to_string(), "light.glb".to_string()]);
     let width = |n: &str| {
         let g = gltf::Gltf::open(out.join(n)).unwrap();
-        let b = g
-            .meshes()
-            .next()
-            .unwrap()
-            .primitives()
-            .next()
-            .unwrap()
-            .bounding_box();
+        let b = g.meshes().next().unwrap().primitives().next().unwrap().bounding_box();
         (b.max[0] - b.min[0], b.max[1] - b.min[1])
     };
     let (light_w, light_h) = width("light.glb");
     let (heavy_w, heavy_h) = width("heavy.glb");
     assert!(heavy_w > light_w * 1.05, "{light_w} vs {heavy_w}");
-    assert!(
-        (heavy_h - light_h).abs() < 0.02 * light_h,
-        "{light_h} vs {heavy_h}"
-    );
+    assert!((heavy_h - light_h).abs() < 0.02 * light_h, "{light_h} vs {heavy_h}");
 }

@@ -8,8 +8,8 @@ use spinerig::rig::{Angles, Dof, Rig};
 use crate::common::{run_err, run_ok};
 
 const LABELS: [&str; 26] = [
-    "C0", "C1", "C2", "C3", "C4", "C5", "C6", "C7", "T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9", "T10", "T11", "T12", "L1", "L2",
-    "L3", "L4", "L5", "S1",
+    "C0", "C1", "C2", "C3", "C4", "C5", "C6", "C7", "T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9", "T10", "T11", "T12", "L1", "L2", "L3", "L4", "L5",
+    "S1",
 ];
 
 /// Per joint and DOF: (extension below rest, flexion above rest, rest).
@@ -353,8 +353,7 @@ proptest! {
 fn paper_figures_1_to_6_reach_or_report_capacity() {
     let rig = Rig::builtin("male-95").unwrap();
     let (lo, hi) = rig.limit_sums();
-    let figures =
-        [(-52.0, 58.0, -7.0), (-1.0, -60.0, -6.0), (3.0, -42.0, 23.0), (-10.0, 108.0, -45.0), (18.0, 108.0, -68.0), (-33.0, 39.0, 6.0)];
+    let figures = [(-52.0, 58.0, -7.0), (-1.0, -60.0, -6.0), (3.0, -42.0, 23.0), (-10.0, 108.0, -45.0), (18.0, 108.0, -68.0), (-33.0, 39.0, 6.0)];
     let mut unreached = Vec::new();
     for (fig, &(f, a, l)) in figures.iter().enumerate() {
         let target = Angles::new(f, a, l);
@@ -386,7 +385,7 @@ fn cli_bend_table_and_json_agree_and_chain() {
     assert!(table.contains("C7_T1") && table.contains("L5_S1") && table.contains("sum"));
     let json = run_ok(&["bend", "--target", "-52,58,-7", "--rig", "male-95", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!(v["joints"].as_array().unwrap().len(), 18);
+    assert_eq!(v["joints"].as_array().unwrap().len(), Rig::builtin("male-95").unwrap().len());
     assert_eq!(v["reached"]["axial"], true);
     let sum: f64 = v["joints"].as_array().unwrap().iter().map(|j| j["flexion"].as_f64().unwrap()).sum();
     assert!((sum + 52.0).abs() < 1e-9);
@@ -421,11 +420,7 @@ fn cli_bend_rejects_bad_input_with_one_sentence() {
     for (args, needle) in cases {
         let err = run_err(args);
         assert!(err.contains(needle), "{args:?}: {err}");
-        assert_eq!(
-            err.trim().lines().filter(|l| !l.trim().is_empty() && !l.starts_with("For more") && !l.starts_with("Usage")).count(),
-            1,
-            "{args:?}: {err}"
-        );
+        assert_eq!(err.trim().lines().filter(|l| !l.trim().is_empty() && !l.starts_with("For more") && !l.starts_with("Usage")).count(), 1, "{args:?}: {err}");
     }
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.json");
@@ -474,13 +469,14 @@ fn rig_files_are_validated_with_file_joint_and_field() {
     let err = run_err(&["rig", "show", "--rig", write("missing.json", v.to_string()).to_str().unwrap()]);
     assert!(err.contains("disk_height"), "{err}");
 
-    let err = run_err(&[
-        "rig",
-        "show",
-        "--rig",
-        write("huge.json", rig.to_json().replace("\"disk_height\": 0.0", "\"disk_height\": 1e999")).to_str().unwrap(),
-    ]);
-    assert!(err.contains("huge.json"), "{err}");
+    // A number too large for f64 in place of joint 7's disk height.
+    let text = rig.to_json();
+    let joint = text.find(&format!("\"name\": \"{}\"", rig.joints[7].name)).unwrap();
+    let value = joint + text[joint..].find("\"disk_height\": ").unwrap() + "\"disk_height\": ".len();
+    let end = value + text[value..].find([',', '\n']).unwrap();
+    let huge = format!("{}1e999{}", &text[..value], &text[end..]);
+    let err = run_err(&["rig", "show", "--rig", write("huge.json", huge).to_str().unwrap()]);
+    assert!(err.contains("huge.json") && err.contains("joints[7].disk_height") && err.contains("out of range"), "{err}");
 }
 
 #[test]
@@ -488,12 +484,11 @@ fn builtin_rigs_load_and_differ_in_size() {
     let show = run_ok(&["rig", "show", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&show).unwrap();
     assert_eq!(v["name"], "adult-average");
-    assert_eq!(v["joints"].as_array().unwrap().len(), 18);
     assert!(v["joints"][0]["limits"]["flexion"].is_array());
     let names: Vec<&str> = v["joints"].as_array().unwrap().iter().map(|j| j["name"].as_str().unwrap()).collect();
-    assert_eq!(names[0], "C7_T1");
-    assert_eq!(names[12], "T12_L1");
-    assert_eq!(names[17], "L5_S1");
+    let default = Rig::default_rig();
+    let want: Vec<&str> = default.joints.iter().map(|j| j.name.as_str()).collect();
+    assert_eq!(names, want);
     let m = Rig::builtin("male-95").unwrap();
     let f = Rig::builtin("female-5").unwrap();
     assert!(m.anthropometry.stature > f.anthropometry.stature);
@@ -662,12 +657,7 @@ fn mixed_pose(rig: &Rig, total: f64) -> Vec<Angles> {
 }
 
 fn resisted(rig: &Rig, target: f64, initiator: usize, resistor: usize, resistance: f64) -> BendParams {
-    BendParams {
-        initiator: Some(initiator),
-        resistor: Some(resistor),
-        resistance,
-        ..BendParams::new(rig.len(), Angles::new(target, 0.0, 0.0))
-    }
+    BendParams { initiator: Some(initiator), resistor: Some(resistor), resistance, ..BendParams::new(rig.len(), Angles::new(target, 0.0, 0.0)) }
 }
 
 #[test]

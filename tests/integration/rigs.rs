@@ -117,28 +117,14 @@ fn rig_measurements_are_their_regressions_at_the_rig_body() {
     for name in ["adult-average", "male-95", "female-5"] {
         let rig = Rig::builtin(name).unwrap();
         let a = &rig.anthropometry;
-        for ((field, value), (f2, reg)) in
-            a.measurements().into_iter().zip(a.model.measurements.all())
-        {
+        for ((field, value), (f2, reg)) in a.measurements().into_iter().zip(a.model.measurements.all()) {
             assert_eq!(field, f2);
             let p = reg.predict(a.stature, a.weight_kg);
-            assert!(
-                (p - value).abs() < 2e-5,
-                "{name} {field}: file {value} vs regression {p}"
-            );
-            assert!(
-                reg.r2 > 0.0 && reg.r2 < 1.0 && reg.sd > 0.0,
-                "{name} {field}"
-            );
+            assert!((p - value).abs() < 2e-5, "{name} {field}: file {value} vs regression {p}");
+            assert!(reg.r2 > 0.0 && reg.r2 < 1.0 && reg.sd > 0.0, "{name} {field}");
         }
-        let same = rig
-            .with_body(Some(a.stature), Some(a.weight_kg), name)
-            .unwrap();
-        for ((f, x), (_, y)) in a
-            .measurements()
-            .into_iter()
-            .zip(same.anthropometry.measurements())
-        {
+        let same = rig.with_body(Some(a.stature), Some(a.weight_kg), name).unwrap();
+        for ((f, x), (_, y)) in a.measurements().into_iter().zip(same.anthropometry.measurements()) {
             assert!((x - y).abs() < 1e-12, "{name} {f}: {x} vs {y}");
         }
         assert!((same.anthropometry.sacrum_height - a.sacrum_height).abs() < 1e-12);
@@ -164,21 +150,9 @@ fn weight_grows_breadths_depths_and_girths_within_the_data() {
             assert_eq!(r.joints, rig.joints);
             assert_eq!(r.vertebrae, rig.vertebrae);
             assert!((r.anthropometry.weight_kg - w).abs() < 1e-12);
-            for ((field, v), (_, reg)) in r
-                .anthropometry
-                .measurements()
-                .into_iter()
-                .zip(m.measurements.all())
-            {
-                if field.ends_with("_breadth")
-                    || field.ends_with("_depth")
-                    || field.ends_with("_circumference")
-                {
-                    assert!(
-                        v >= reg.range[0] && v <= reg.range[1],
-                        "{name} {field} at {w:.1} kg: {v} outside {:?}",
-                        reg.range
-                    );
+            for ((field, v), (_, reg)) in r.anthropometry.measurements().into_iter().zip(m.measurements.all()) {
+                if field.ends_with("_breadth") || field.ends_with("_depth") || field.ends_with("_circumference") {
+                    assert!(v >= reg.range[0] && v <= reg.range[1], "{name} {field} at {w:.1} kg: {v} outside {:?}", reg.range);
                 }
             }
             if let Some(p) = &prev {
@@ -186,35 +160,16 @@ fn weight_grows_breadths_depths_and_girths_within_the_data() {
                 for (f, before, after) in [
                     ("chest_breadth", pa.chest_breadth, ra.chest_breadth),
                     ("chest_depth", pa.chest_depth, ra.chest_depth),
-                    (
-                        "chest_circumference",
-                        pa.chest_circumference,
-                        ra.chest_circumference,
-                    ),
+                    ("chest_circumference", pa.chest_circumference, ra.chest_circumference),
                     ("waist_breadth", pa.waist_breadth, ra.waist_breadth),
                     ("waist_depth", pa.waist_depth, ra.waist_depth),
-                    (
-                        "waist_circumference",
-                        pa.waist_circumference,
-                        ra.waist_circumference,
-                    ),
+                    ("waist_circumference", pa.waist_circumference, ra.waist_circumference),
                     ("hip_breadth", pa.hip_breadth, ra.hip_breadth),
                     ("hip_depth", pa.hip_depth, ra.hip_depth),
-                    (
-                        "buttock_circumference",
-                        pa.buttock_circumference,
-                        ra.buttock_circumference,
-                    ),
-                    (
-                        "bideltoid_breadth",
-                        pa.bideltoid_breadth,
-                        ra.bideltoid_breadth,
-                    ),
+                    ("buttock_circumference", pa.buttock_circumference, ra.buttock_circumference),
+                    ("bideltoid_breadth", pa.bideltoid_breadth, ra.bideltoid_breadth),
                 ] {
-                    assert!(
-                        after > before,
-                        "{name} {f}: {before} -> {after} as the weight rises"
-                    );
+                    assert!(after > before, "{name} {f}: {before} -> {after} as the weight rises");
                 }
             }
             prev = Some(r);
@@ -232,14 +187,8 @@ fn weight_outside_the_sample_is_refused_and_stature_alone_moves_the_weight() {
         assert!(e.contains("kg") && e.contains("male"), "{e}");
     }
     // 140 kg is within the men's weights, but not at 1.5 m.
-    assert!(
-        rig.with_body(Some(1.9), Some(140.0), "x").is_err()
-            == (140.0 > rig.anthropometry.model.weight_range_at(1.9)[1])
-    );
-    let e = rig
-        .with_body(Some(1.5), Some(140.0), "x")
-        .unwrap_err()
-        .to_string();
+    assert!(rig.with_body(Some(1.9), Some(140.0), "x").is_err() == (140.0 > rig.anthropometry.model.weight_range_at(1.9)[1]));
+    let e = rig.with_body(Some(1.5), Some(140.0), "x").unwrap_err().to_string();
     assert!(e.contains("1.500 m") && e.contains("SD"), "{e}");
     let a = &rig.anthropometry;
     let taller = rig.with_body(Some(1.95), None, "x").unwrap();
@@ -252,44 +201,19 @@ fn weight_outside_the_sample_is_refused_and_stature_alone_moves_the_weight() {
 
 #[test]
 fn weight_through_the_cli() {
-    let json = run_ok(&[
-        "rig", "show", "--rig", "female-5", "--weight", "75", "--json",
-    ]);
+    let json = run_ok(&["rig", "show", "--rig", "female-5", "--weight", "75", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    let base: serde_json::Value =
-        serde_json::from_str(&run_ok(&["rig", "show", "--rig", "female-5", "--json"])).unwrap();
+    let base: serde_json::Value = serde_json::from_str(&run_ok(&["rig", "show", "--rig", "female-5", "--json"])).unwrap();
     assert_eq!(v["anthropometry"]["weight_kg"], 75.0);
     for f in ["waist_breadth", "waist_depth", "hip_breadth", "chest_depth"] {
-        assert!(
-            v["anthropometry"][f].as_f64().unwrap() > base["anthropometry"][f].as_f64().unwrap(),
-            "{f}"
-        );
+        assert!(v["anthropometry"][f].as_f64().unwrap() > base["anthropometry"][f].as_f64().unwrap(), "{f}");
     }
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("heavy.glb");
-    let err = crate::common::run_err(&[
-        "pose",
-        "--rig",
-        "female-5",
-        "--weight",
-        "400",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    let err = crate::common::run_err(&["pose", "--rig", "female-5", "--weight", "400", "-o", out.to_str().unwrap()]);
     assert!(err.contains("--weight") && err.contains("kg"), "{err}");
     assert!(!out.exists());
-    for cmd in [
-        vec!["pose", "--weight", "90"],
-        vec![
-            "bake",
-            "breathing",
-            "--quiet",
-            "--weight",
-            "55",
-            "--stature",
-            "1.6",
-        ],
-    ] {
+    for cmd in [vec!["pose", "--weight", "90"], vec!["bake", "breathing", "--quiet", "--weight", "55", "--stature", "1.6"]] {
         let mut args = cmd.clone();
         let o = dir.path().join(format!("{}.glb", cmd[0]));
         args.extend(["-o", o.to_str().unwrap()]);
@@ -342,7 +266,7 @@ fn flexion_axes_below_the_end_plate_sit_inside_the_lower_body() {
 fn lumbar_disks_peak_at_l4_l5() {
     for name in ["adult-average", "male-95", "female-5"] {
         let rig = Rig::builtin(name).unwrap();
-        let d = |j: &str| rig.joints[rig.joint_index(j, "test").unwrap()].disk_height;
+        let d = |j: &str| rig.joints[rig.joint_index(j).unwrap()].disk_height;
         assert!(d("L1_L2") < d("L2_L3") && d("L2_L3") < d("L3_L4") && d("L3_L4") < d("L4_L5"), "{name}");
         assert!(d("L5_S1") < d("L4_L5"), "{name}");
     }

@@ -38,10 +38,12 @@ proptest! {
     #[test]
     fn solver_survives_arbitrary_finite_inputs(
         t in [prop_oneof![-1e300..1e300f64, -500.0..500.0f64], prop_oneof![-1e300..1e300f64, -500.0..500.0f64], prop_oneof![-1e300..1e300f64, -500.0..500.0f64]],
-        from in 0usize..18, to in 0usize..18, k in any::<prop::sample::Index>(), rho in any::<Option<prop::sample::Index>>(),
-        resistance in 0.0..=1.0f64, zero in any::<bool>(), fr in proptest::collection::vec(0.0..=1.0f64, 54),
+        from in any::<prop::sample::Index>(), to in any::<prop::sample::Index>(), k in any::<prop::sample::Index>(),
+        rho in any::<Option<prop::sample::Index>>(), resistance in 0.0..=1.0f64, zero in any::<bool>(),
+        fr in proptest::collection::vec(0.0..=1.0f64, 3 * Rig::default_rig().len()),
     ) {
         let rig = Rig::default_rig();
+        let (from, to) = (from.index(rig.len()), to.index(rig.len()));
         let current: Vec<Angles> = rig.joints.iter().enumerate().map(|(i, j)| {
             let mut a = Angles::ZERO;
             for d in Dof::ALL {
@@ -72,7 +74,11 @@ fn snapshot(dir: &std::path::Path) -> std::collections::BTreeMap<std::path::Path
     while let Some(d) = todo.pop() {
         for e in std::fs::read_dir(&d).unwrap() {
             let p = e.unwrap().path();
-            if p.is_dir() { todo.push(p) } else { out.insert(p.clone(), std::fs::read(&p).unwrap_or_default()); }
+            if p.is_dir() {
+                todo.push(p)
+            } else {
+                out.insert(p.clone(), std::fs::read(&p).unwrap_or_default());
+            }
         }
     }
     out
@@ -102,7 +108,8 @@ fn bad_input_catalogue_fails_cleanly() {
                 .replace("{outdir}", out_dir.path().to_str().unwrap())
                 .replace("{out}", out.to_str().unwrap())
         };
-        let strs = |v: &serde_json::Value| -> Vec<String> { v.as_array().map(|a| a.iter().map(|x| x.as_str().unwrap().to_string()).collect()).unwrap_or_default() };
+        let strs =
+            |v: &serde_json::Value| -> Vec<String> { v.as_array().map(|a| a.iter().map(|x| x.as_str().unwrap().to_string()).collect()).unwrap_or_default() };
         let (args, words, absent, env): (Vec<String>, Vec<String>, Vec<String>, Option<String>) = match spec {
             serde_json::Value::Array(_) => {
                 let f = file.to_str().unwrap().to_string();
@@ -117,12 +124,7 @@ fn bad_input_catalogue_fails_cleanly() {
                 words.push(name.clone());
                 (args, words, vec![], None)
             }
-            _ => (
-                strs(&spec["args"]).iter().map(|a| fill(a)).collect(),
-                strs(&spec["words"]),
-                strs(&spec["absent"]),
-                spec["env"].as_str().map(String::from),
-            ),
+            _ => (strs(&spec["args"]).iter().map(|a| fill(a)).collect(), strs(&spec["words"]), strs(&spec["absent"]), spec["env"].as_str().map(String::from)),
         };
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let err = crate::common::run_err_env(&args, env.as_deref());
@@ -170,8 +172,11 @@ proptest! {
     ) {
         let rig = Rig::default_rig();
         let text = String::from_utf8_lossy(&bytes);
-        if let Ok(c) = spinerig::clip::Clip::from_json(&text, "fuzz.json", "fuzz") {
-            let _ = c.plan(&rig, "fuzz.json");
+        // Every failure, parsing or planning, is one line naming the file.
+        let e = spinerig::clip::Clip::from_json(&text, "fuzz.json", "fuzz").and_then(|c| c.plan(&rig, "fuzz.json").map(|_| ()));
+        if let Err(e) = e {
+            let msg = e.to_string();
+            prop_assert!(msg.starts_with("fuzz.json: ") && !msg.contains('\n'), "{}", msg);
         }
         let mut good = spinerig::clip::builtin_text("roll").unwrap().as_bytes().to_vec();
         let i = pos.index(good.len());
@@ -186,7 +191,7 @@ proptest! {
                     }
                 }
             }
-            Err(e) => prop_assert!(e.to_string().contains("mutated.json"), "{}", e),
+            Err(e) => prop_assert!(e.to_string().starts_with("mutated.json: "), "{}", e),
         }
     }
 }

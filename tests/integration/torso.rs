@@ -1,4 +1,4 @@
-//! The torso mesh and its skinning (issue 3, "Torso"): slices coverage, smooth-surface topology and
+//! The torso mesh and its skinning slices coverage, smooth-surface topology and
 //! volume at the extreme poses, weights, and body dimensions per rig.
 
 use std::collections::HashMap;
@@ -27,11 +27,7 @@ fn extreme_poses(rig: &Rig) -> Vec<(String, Vec<Angles>)> {
         }
     }
     for corner in 0..8usize {
-        let pose = rig
-            .joints
-            .iter()
-            .map(|j| Angles::from_array(std::array::from_fn(|k| j.limits.get(Dof::ALL[k])[(corner >> k) & 1])))
-            .collect();
+        let pose = rig.joints.iter().map(|j| Angles::from_array(std::array::from_fn(|k| j.limits.get(Dof::ALL[k])[(corner >> k) & 1]))).collect();
         out.push((format!("all DOFs at corner {corner:03b} (flexion, axial, lateral bits)"), pose));
     }
     out
@@ -214,10 +210,7 @@ fn slices_without_overlap_show_gaps() {
     let tubes = torso::tubes(&rig, &skel, &opts);
     let rest = torso::coverage(&tubes, &b, &b);
     assert!(rest.margin <= 1e-9, "touching slices cannot be strictly covered at rest: {rest:?}");
-    let worst = extreme_poses(&rig)
-        .iter()
-        .map(|(_, pose)| torso::coverage(&tubes, &b, &skel.pose_world(pose)).margin)
-        .fold(f64::INFINITY, f64::min);
+    let worst = extreme_poses(&rig).iter().map(|(_, pose)| torso::coverage(&tubes, &b, &skel.pose_world(pose)).margin).fold(f64::INFINITY, f64::min);
     assert!(worst < -0.005, "touching slices should open a gap of millimetres when bent, worst margin {worst}");
 }
 
@@ -278,16 +271,32 @@ fn smooth_asset_with_correctives_keeps_its_volume_at_the_extreme_poses() {
         let b = bind(&rig, &asset.skeleton);
         let v0 = torso::volume(&asset.torso.positions, &asset.torso.indices);
         let mut plain_worst: f64 = 0.0;
-        for (pose_name, pose) in extreme_poses(&rig) {
+        let mut poses = extreme_poses(&rig);
+        for t in [[-52.0, 58.0, -7.0], [18.0, 108.0, -68.0], [85.0, 0.0, 0.0]] {
+            let b = spinerig::bend(&rig, &rig.rest_pose(), &spinerig::BendParams::new(rig.len(), spinerig::Angles::from_array(t))).unwrap();
+            poses.push((format!("bend {t:?}"), b.joints));
+        }
+        for (pose_name, pose) in poses {
             let world = asset.skeleton.pose_world(&pose);
             let mut mesh = asset.torso.clone();
             mesh.positions = spinerig::corrective::apply(&asset.torso.positions, &asset.morphs, &asset.morph_weights(&pose));
             let change = torso::volume(&torso::skin(&mesh, &b, &world), &mesh.indices) / v0 - 1.0;
             let plain = torso::volume(&torso::skin(&asset.torso, &b, &world), &mesh.indices) / v0 - 1.0;
             plain_worst = plain_worst.max(plain.abs());
-            assert!(change.abs() < 0.05, "{} at {pose_name}: volume changed {:+.2} % with correctives (plain {:+.2} %)", rig.name, 100.0 * change, 100.0 * plain);
+            assert!(
+                change.abs() < 0.05,
+                "{} at {pose_name}: volume changed {:+.2} % with correctives (plain {:+.2} %)",
+                rig.name,
+                100.0 * change,
+                100.0 * plain
+            );
         }
-        assert!(plain_worst > 0.05, "{}: without correctives some extreme should exceed 5 % ({:.2} %), else this test proves nothing", rig.name, 100.0 * plain_worst);
+        assert!(
+            plain_worst > 0.05,
+            "{}: without correctives some extreme should exceed 5 % ({:.2} %), else this test proves nothing",
+            rig.name,
+            100.0 * plain_worst
+        );
     }
     // The slices skin needs none: its assets carry no morphs.
     let rig = Rig::default_rig();
