@@ -85,7 +85,7 @@ impl GltfFile {
     /// are gathered into the one binary buffer, so the result writes as a self-contained `.glb`).
     pub fn read(path: &Path) -> Result<GltfFile> {
         let source = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|error| Error::Io { path: path.into(), action: "reading", error })?;
+        let bytes = crate::io::read_bytes(path, crate::limits::get().model_bytes, "model_bytes", "a glTF character file (.glb or .gltf)")?;
         GltfFile::from_bytes(&bytes, &source, path.parent())
     }
 
@@ -132,7 +132,7 @@ impl GltfFile {
             }
             let decoded = percent_decode(uri);
             let p = dir.unwrap_or(Path::new(".")).join(&decoded);
-            std::fs::read(&p).map_err(|error| Error::Io { path: p, action: "reading (a file the glTF refers to)", error })
+            crate::io::read_bytes(&p, crate::limits::get().model_bytes, "model_bytes", "a buffer or image file")
         };
         let buffers = json["buffers"].as_array().cloned().unwrap_or_default();
         let mut base = Vec::with_capacity(buffers.len());

@@ -196,26 +196,24 @@ where
     commit(vec![stage(path, fill)?])
 }
 
-/// Reads a UTF-8 text file (a rig, clip, manifest or pose); errors name the path and what is wrong:
-/// not a regular file (a directory, FIFO or device is refused before it is opened, so nothing blocks),
-/// larger than [`Limits::file_bytes`](crate::limits::Limits), a byte-order mark, bytes that are not
-/// UTF-8 or a NUL byte (with its offset, line and column).
-pub fn read_text(path: &Path) -> Result<String> {
+/// Reads a whole input file of at most `limit` bytes (`limit_name` names the limit in the error), refusing
+/// anything but a regular file before it is opened (a directory, FIFO or device such as `/dev/zero`, so
+/// nothing blocks or runs unbounded); `expected` says what should be given instead ("a JSON file").
+pub fn read_bytes(path: &Path, limit: u64, limit_name: &str, expected: &str) -> Result<Vec<u8>> {
     use std::io::Read;
     let file = path.display().to_string();
     let io = |error| Error::Io { path: path.into(), action: "reading", error };
-    let limit = crate::limits::get().file_bytes;
     let too_big = |n: String| {
         Error::invalid(
             &file,
             "(file)",
-            format!("is {n} bytes, more than the {limit} bytes an input file may have (limit `file_bytes`); split it or check that it is the right file"),
+            format!("is {n} bytes, more than the {limit} bytes an input file may have (limit `{limit_name}`); split it or check that it is the right file"),
         )
     };
     let meta = std::fs::metadata(path).map_err(io)?;
     if !meta.is_file() {
         let kind = if meta.is_dir() { "a directory" } else { "not a regular file (a FIFO, socket or device)" };
-        return Err(Error::invalid(&file, "(file)", format!("is {kind}; give the path of a JSON file")));
+        return Err(Error::invalid(&file, "(file)", format!("is {kind}; give the path of {expected}")));
     }
     if meta.len() > limit {
         return Err(too_big(meta.len().to_string()));
@@ -225,6 +223,16 @@ pub fn read_text(path: &Path) -> Result<String> {
     if bytes.len() as u64 > limit {
         return Err(too_big(format!("more than {limit}")));
     }
+    Ok(bytes)
+}
+
+/// Reads a UTF-8 text file (a rig, clip, manifest or pose); errors name the path and what is wrong:
+/// not a regular file (a directory, FIFO or device is refused before it is opened, so nothing blocks),
+/// larger than [`Limits::file_bytes`](crate::limits::Limits), a byte-order mark, bytes that are not
+/// UTF-8 or a NUL byte (with its offset, line and column).
+pub fn read_text(path: &Path) -> Result<String> {
+    let file = path.display().to_string();
+    let bytes = read_bytes(path, crate::limits::get().file_bytes, "file_bytes", "a JSON file")?;
     if bytes.starts_with(b"\xEF\xBB\xBF") {
         return Err(Error::invalid(&file, "(file)", "starts with a byte-order mark (EF BB BF); save it as UTF-8 without a BOM"));
     }

@@ -14,6 +14,8 @@ pub struct Limits {
     pub trace_points: usize,
     /// Bytes of one input file (rig, clip, manifest, pose).
     pub file_bytes: u64,
+    /// Bytes of one glTF character file (`bind`, `--onto`, `--skeleton FILE`) and of each file it refers to.
+    pub model_bytes: u64,
     /// Jobs of one batch manifest (counted before they are expanded).
     pub jobs: usize,
     /// Joints of one rig (a rig's vertebra labels, top to bottom, allow at most 30).
@@ -22,10 +24,10 @@ pub struct Limits {
 
 impl Limits {
     /// The built-in limits.
-    pub const DEFAULT: Limits = Limits { frames: 1_000_000, trace_points: 4_000_000, file_bytes: 16 << 20, jobs: 100_000, joints: 30 };
+    pub const DEFAULT: Limits = Limits { frames: 1_000_000, trace_points: 4_000_000, file_bytes: 16 << 20, model_bytes: 512 << 20, jobs: 100_000, joints: 30 };
 
     /// Parses `name=value,name=value` (names as the fields: `frames`, `trace_points`, `file_bytes`,
-    /// `jobs`, `joints`; values positive whole numbers) over the defaults. Errors name the bad part.
+    /// `model_bytes`, `jobs`, `joints`; values positive whole numbers) over the defaults. Errors name the bad part.
     pub fn parse(s: &str) -> Result<Limits, String> {
         let mut l = Limits::DEFAULT;
         for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
@@ -36,9 +38,10 @@ impl Limits {
                 "frames" => l.frames = u,
                 "trace_points" => l.trace_points = u,
                 "file_bytes" => l.file_bytes = n,
+                "model_bytes" => l.model_bytes = n,
                 "jobs" => l.jobs = u,
                 "joints" => l.joints = u.min(Limits::DEFAULT.joints),
-                other => return Err(format!("`{other}` is not a limit (frames, trace_points, file_bytes, jobs, joints)")),
+                other => return Err(format!("`{other}` is not a limit (frames, trace_points, file_bytes, model_bytes, jobs, joints)")),
             }
         }
         Ok(l)

@@ -38,7 +38,7 @@ fn catch_signals() {
 fn main() -> ExitCode {
     #[cfg(unix)]
     catch_signals();
-    // SPINERIG_LIMITS=frames=N,trace_points=N,file_bytes=N,jobs=N,joints=N lowers or raises the limits.
+    // SPINERIG_LIMITS=frames=N,trace_points=N,file_bytes=N,model_bytes=N,jobs=N,joints=N lowers or raises the limits.
     if let Some(v) = std::env::var_os("SPINERIG_LIMITS") {
         match spinerig::limits::Limits::parse(&v.to_string_lossy()) {
             Ok(l) => spinerig::limits::set(l),

@@ -148,7 +148,7 @@ fn bad_input_catalogue_fails_cleanly() {
     assert!(snapshot(&dir) == before, "an input file in tests/bad was changed");
 }
 
-/// A FIFO without a writer as the rig (or clip) does not block: it is refused as not a regular file.
+/// A FIFO without a writer as the rig (or clip, or glTF character) does not block: it is refused as not a regular file.
 #[test]
 fn fifo_without_writer_is_refused_not_waited_on() {
     let d = tempfile::tempdir().unwrap();
@@ -159,6 +159,13 @@ fn fifo_without_writer_is_refused_not_waited_on() {
     assert!(err.contains("rig.json") && err.contains("not a regular file"), "{err}");
     let err = crate::common::run_err_env(&["bake", fifo.to_str().unwrap(), "-o", out.to_str().unwrap()], None);
     assert!(err.contains("not a regular file"), "{err}");
+    // A glTF character (retarget target, bound character) is read the same bounded way.
+    let glb = d.path().join("character.glb");
+    assert!(std::process::Command::new("mkfifo").arg(&glb).status().unwrap().success());
+    for flag in ["--skeleton", "--onto"] {
+        let err = crate::common::run_err_env(&["bake", "roll", flag, glb.to_str().unwrap(), "-o", out.to_str().unwrap()], None);
+        assert!(err.contains("character.glb") && err.contains("not a regular file"), "{flag}: {err}");
+    }
     assert!(!out.exists());
 }
 
