@@ -3,7 +3,7 @@
 Everything numeric comes from the bundled ``spinerig`` Python module (the same Rust library as the
 ``spinerig`` command line). Angles are degrees in the UI. Frames: spinerig's joint angles live in the glTF
 frame (+Y up); Blender's armature is +Z up (C = Rx(+90°)) and each bone has its own rest orientation, so a
-joint rotation q (the contract's qy(axial)·qx(flexion)·qz(lateral)) becomes the pose rotation
+joint rotation q (spinerig's qy(axial)·qx(flexion)·qz(lateral)) becomes the pose rotation
 
     P_j = R_j⁻¹ · C · W_p · q_j · q_rest⁻¹ · W_p⁻¹ · C⁻¹ · R_j
 
@@ -177,7 +177,7 @@ def setup_armature(context, arm, rig_spec, fps=None):
         con = pb.constraints.new("LIMIT_ROTATION")
         con.name = "spinerig limits"
         con.owner_space = "LOCAL"
-        con.euler_order = "ZXY"  # = the contract's qy·qx·qz (Blender names the order of application)
+        con.euler_order = "ZXY"  # = spinerig's qy·qx·qz (Blender names the order of application)
         lim = data.limits[name]
         rest = data.rest[name]
         box = constraint_box(data, name)

@@ -285,25 +285,38 @@ impl Manifest {
                 return Err(Error::invalid(file, format!("formats[{i}]"), format!("`{f}` is not glb, gltf or usda")));
             }
         }
-        for (what, axis) in [("statures", &self.statures), ("weights", &self.weights)] {
-            if let Some(Statures::Range { count, .. }) = axis
-                && (*count == 0 || *count > 1_000_000)
-            {
-                return Err(Error::invalid(file, format!("{what}.count"), format!("{count} must be between 1 and 1000000")));
+        self.check_job_count(file, formats.len())?;
+        let mut jobs = self.matrix_jobs(file, &formats)?;
+        jobs.extend(self.entry_jobs(file, &formats[0])?);
+        if jobs.is_empty() {
+            return Err(Error::invalid(file, "entries", "the manifest lists no jobs; give rigs and clips, or entries"));
+        }
+        let mut names = BTreeSet::new();
+        for j in &jobs {
+            if let Some(why) = not_portable(&j.file) {
+                return Err(Error::invalid(file, j.origin.clone(), format!("would write {}, which {why}", crate::show::quoted(&j.file))));
+            }
+            if !names.insert(j.file.to_ascii_lowercase()) {
+                return Err(Error::invalid(file, j.origin.clone(), format!("writes `{}`, which another job writes too; give distinct names", j.file)));
             }
         }
-        // Count before expanding: a manifest of 1000 rigs × 10⁶ statures fails here, nothing allocated.
-        let n_statures = match &self.statures {
-            None => 1,
-            Some(Statures::List(v)) => v.len(),
-            Some(Statures::Range { count, .. }) => *count,
+        Ok(jobs)
+    }
+
+    /// Counts the jobs before expanding them (a manifest of 1000 rigs × 10⁶ statures fails here, nothing
+    /// allocated) against the `jobs` limit.
+    fn check_job_count(&self, file: &str, formats: usize) -> Result<()> {
+        let axis_len = |what: &str, axis: &Option<Statures>| match axis {
+            None => Ok(1),
+            Some(Statures::List(v)) => Ok(v.len()),
+            Some(Statures::Range { count, .. }) if *count == 0 || *count > 1_000_000 => {
+                Err(Error::invalid(file, format!("{what}.count"), format!("{count} must be between 1 and 1000000")))
+            }
+            Some(Statures::Range { count, .. }) => Ok(*count),
         };
-        let n_weights = match &self.weights {
-            None => 1,
-            Some(Statures::List(v)) => v.len(),
-            Some(Statures::Range { count, .. }) => *count,
-        };
-        let matrix = [self.rigs.len(), n_statures, n_weights, self.clips.len(), formats.len()].iter().fold(1u128, |a, &b| a * b as u128);
+        let n_statures = axis_len("statures", &self.statures)?;
+        let n_weights = axis_len("weights", &self.weights)?;
+        let matrix = [self.rigs.len(), n_statures, n_weights, self.clips.len(), formats].iter().fold(1u128, |a, &b| a * b as u128);
         let max = crate::limits::get().jobs;
         let total = matrix + self.entries.len() as u128;
         if total > max as u128 {
@@ -311,15 +324,19 @@ impl Manifest {
                 file,
                 "rigs",
                 format!(
-                    "{} rigs × {n_statures} statures × {n_weights} weights × {} clips × {} formats + {} entries = {} jobs, more than the {max} one manifest may hold (limit `jobs`); split the manifest",
+                    "{} rigs × {n_statures} statures × {n_weights} weights × {} clips × {formats} formats + {} entries = {} jobs, more than the {max} one manifest may hold (limit `jobs`); split the manifest",
                     self.rigs.len(),
                     self.clips.len(),
-                    formats.len(),
                     self.entries.len(),
                     crate::show::count(total as f64)
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// The jobs of the matrix rigs × statures × weights × clips × formats, in that nesting order.
+    fn matrix_jobs(&self, file: &str, formats: &[String]) -> Result<Vec<Job>> {
         let statures: Vec<Option<f64>> = match &self.statures {
             None => vec![None],
             Some(v) => v.values(file, "statures", 0.5, 3.0, "metres")?.into_iter().map(Some).collect(),
@@ -356,6 +373,12 @@ impl Manifest {
                 }
             }
         }
+        Ok(jobs)
+    }
+
+    /// The explicit entries, each one job (`default_format` when an entry names none).
+    fn entry_jobs(&self, file: &str, default_format: &str) -> Result<Vec<Job>> {
+        let mut jobs = Vec::new();
         for (i, e) in self.entries.iter().enumerate() {
             let at = |f: &str| format!("entries[{i}].{f}");
             if let Some(why) = not_portable(&e.name) {
@@ -371,7 +394,7 @@ impl Manifest {
                     ));
                 }
             }
-            let fmt = e.format.clone().unwrap_or_else(|| formats[0].clone());
+            let fmt = e.format.clone().unwrap_or_else(|| default_format.to_string());
             if !matches!(fmt.as_str(), "glb" | "gltf" | "usda") {
                 return Err(Error::invalid(file, at("format"), format!("`{fmt}` is not glb, gltf or usda")));
             }
@@ -383,20 +406,6 @@ impl Manifest {
                 weight: e.weight,
                 clips: e.clips.clone(),
             });
-        }
-        if jobs.is_empty() {
-            return Err(Error::invalid(file, "entries", "the manifest lists no jobs; give rigs and clips, or entries"));
-        }
-        for j in &jobs {
-            if let Some(why) = not_portable(&j.file) {
-                return Err(Error::invalid(file, j.origin.clone(), format!("would write {}, which {why}", crate::show::quoted(&j.file))));
-            }
-        }
-        let mut names = BTreeSet::new();
-        for j in &jobs {
-            if !names.insert(j.file.to_ascii_lowercase()) {
-                return Err(Error::invalid(file, j.origin.clone(), format!("writes `{}`, which another job writes too; give distinct names", j.file)));
-            }
         }
         Ok(jobs)
     }

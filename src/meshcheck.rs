@@ -214,8 +214,9 @@ impl Baseline {
     }
 }
 
-/// Signed volume enclosed by a closed triangle mesh (`Σ p₀ · (p₁ × p₂) / 6`), cubic metres for metres;
-/// positive when wound counter-clockwise seen from outside.
+/// Signed volume enclosed by a triangle mesh, cubic metres when positions are metres, by the
+/// divergence theorem: `V = Σ p₀ · (p₁ × p₂) / 6` over the triangles. Positive for a closed surface
+/// wound counter-clockwise seen from outside; meaningful only for a closed surface.
 pub fn volume(positions: &[Vec3], indices: &[u32]) -> f64 {
     indices
         .chunks_exact(3)

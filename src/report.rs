@@ -19,6 +19,22 @@ pub fn rig_table(rig: &Rig) -> String {
         rig.joints.len(),
         rig.vertebrae.len()
     );
+    joint_rows(&mut s, rig);
+    sum_rows(&mut s, rig);
+    body_rows(&mut s, rig);
+    let _ = writeln!(s, "{:<6} {:>8} {:>8} {:>8}  source", "vert.", "width", "height", "depth");
+    for v in &rig.vertebrae {
+        let _ = writeln!(s, "{:<6} {:>8.1} {:>8.1} {:>8.1}  {}", v.name, v.size[0] * 1000.0, v.size[1] * 1000.0, v.size[2] * 1000.0, v.source);
+    }
+    let _ = writeln!(s, "\nsources:");
+    for (k, v) in &rig.sources {
+        let _ = writeln!(s, "  {k}: {v}");
+    }
+    s
+}
+
+/// One row per joint: limits and rest per DOF, disk height and flexion-axis placement.
+fn joint_rows(s: &mut String, rig: &Rig) {
     let _ = writeln!(
         s,
         "{:>3} {:<8} {:>16} {:>6} {:>16} {:>6} {:>16} {:>6} {:>6} {:>10}",
@@ -45,6 +61,10 @@ pub fn rig_table(rig: &Rig) -> String {
             j.flexion_axis.depth
         );
     }
+}
+
+/// The sums of the limits and rest angles, rounded in the table's columns and then exactly.
+fn sum_rows(s: &mut String, rig: &Rig) {
     let rest = rig.rest_sums();
     let (lo, hi) = rig.limit_sums();
     let _ = writeln!(
@@ -65,6 +85,11 @@ pub fn rig_table(rig: &Rig) -> String {
         exact(hi.lateral),
         exact(rest.lateral)
     );
+}
+
+/// The body: the ANSUR II sample, and each measurement with its regression's column, R² and SD.
+fn body_rows(s: &mut String, rig: &Rig) {
+    let a = &rig.anthropometry;
     let m = &a.model;
     let _ = writeln!(
         s,
@@ -85,15 +110,6 @@ pub fn rig_table(rig: &Rig) -> String {
         let _ = writeln!(s, "{:<24} {:>10}  (derived, see source)", field, exact(v * 1000.0));
     }
     let _ = writeln!(s);
-    let _ = writeln!(s, "{:<6} {:>8} {:>8} {:>8}  source", "vert.", "width", "height", "depth");
-    for v in &rig.vertebrae {
-        let _ = writeln!(s, "{:<6} {:>8.1} {:>8.1} {:>8.1}  {}", v.name, v.size[0] * 1000.0, v.size[1] * 1000.0, v.size[2] * 1000.0, v.source);
-    }
-    let _ = writeln!(s, "\nsources:");
-    for (k, v) in &rig.sources {
-        let _ = writeln!(s, "  {k}: {v}");
-    }
-    s
 }
 
 /// A number without rounding beyond 1e-9 (float noise of sums), trailing zeros dropped: `-61.005`.

@@ -739,19 +739,7 @@ pub fn skin(mesh: &TorsoMesh, bind_world: &[DAffine3], pose_world: &[DAffine3]) 
         .collect()
 }
 
-/// Signed volume enclosed by a triangle mesh, cubic metres when positions are metres, by the
-/// divergence theorem: `V = Σ p₀ · (p₁ × p₂) / 6` over the triangles. Positive for a closed surface
-/// wound counter-clockwise seen from outside; meaningful only for a closed surface.
-pub fn volume(positions: &[Vec3], indices: &[u32]) -> f64 {
-    indices
-        .chunks_exact(3)
-        .map(|t| {
-            let [a, b, c] = [t[0], t[1], t[2]].map(|i| positions[i as usize].as_dvec3());
-            a.dot(b.cross(c))
-        })
-        .sum::<f64>()
-        / 6.0
-}
+pub use crate::meshcheck::volume;
 
 /// Which end of a slice.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

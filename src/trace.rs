@@ -222,47 +222,9 @@ fn svg(t: &Trace) -> String {
         t.times.len(),
         t.fps
     );
+    let plot = Plot { mid, scale, ml, mt, pw, ph, gap };
     for (pi, view) in VIEWS.iter().enumerate() {
-        let ox = ml + pi as f64 * (pw + gap);
-        let h0 = (view.h)(mid) - pw / 2.0 / scale;
-        let v0 = (view.v)(mid) - ph / 2.0 / scale;
-        let px = |h: f64| ox + (h - h0) * scale;
-        let py = |v: f64| mt + ph - (v - v0) * scale;
-        let _ = writeln!(s, r#"<defs><clipPath id="clip{pi}"><rect x="{ox}" y="{mt}" width="{pw}" height="{ph}"/></clipPath></defs>"#);
-        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="13">{}</text>"#, ox + pw / 2.0, mt - 10.0, view.title);
-        // Grid and tick labels.
-        let step = nice_step(ph / scale, 6.0);
-        let decimals = (-step.log10().floor()).max(0.0) as usize;
-        let mut v = (v0 / step).ceil() * step;
-        while v <= v0 + ph / scale + 1e-12 {
-            let y = py(v);
-            let _ = writeln!(s, r##"<line x1="{ox}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#e6e6e6"/>"##, ox + pw);
-            let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="end">{:.decimals$}</text>"#, ox - 5.0, y + 4.0, v + 0.0);
-            v += step;
-        }
-        let mut h = (h0 / step).ceil() * step;
-        while h <= h0 + pw / scale + 1e-12 {
-            let x = px(h);
-            let _ = writeln!(s, r##"<line x1="{x:.1}" y1="{mt}" x2="{x:.1}" y2="{:.1}" stroke="#e6e6e6"/>"##, mt + ph);
-            let _ = writeln!(s, r#"<text x="{x:.1}" y="{:.1}" text-anchor="middle">{:.decimals$}</text>"#, mt + ph + 16.0, h + 0.0);
-            h += step;
-        }
-        let _ = writeln!(s, r#"<rect x="{ox}" y="{mt}" width="{pw}" height="{ph}" fill="none" stroke="black"/>"#);
-        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#, ox + pw / 2.0, mt + ph + 36.0, view.h_name);
-        let (lx, ly) = (ox - 50.0, mt + ph / 2.0);
-        let _ = writeln!(s, r#"<text x="{lx:.1}" y="{ly:.1}" text-anchor="middle" transform="rotate(-90 {lx:.1} {ly:.1})">{}</text>"#, view.v_name);
-        let _ = writeln!(s, r#"<g clip-path="url(#clip{pi})" fill="none" stroke-linejoin="round" stroke-linecap="round">"#);
-        for (_, spine) in &t.spines {
-            let _ = writeln!(s, r##"<polyline stroke="#a0a0a0" stroke-width="1" points="{}"/>"##, points(spine, |p| px((view.h)(*p)), |p| py((view.v)(*p))));
-        }
-        for (si, path) in t.paths.iter().enumerate() {
-            let c = COLORS[si % COLORS.len()];
-            let _ = writeln!(s, r#"<polyline stroke="{c}" stroke-width="1.6" points="{}"/>"#, points(path, |p| px((view.h)(*p)), |p| py((view.v)(*p))));
-            if let Some(p0) = path.first() {
-                let _ = writeln!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="3.5" fill="{c}" stroke="none"/>"#, px((view.h)(*p0)), py((view.v)(*p0)));
-            }
-        }
-        let _ = writeln!(s, "</g>");
+        plot_view(&mut s, t, &plot, pi, view);
     }
     // Legend.
     let mut y = mt + ph + 64.0;
@@ -278,6 +240,63 @@ fn svg(t: &Trace) -> String {
     let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}">the spine (sacrum to head) at the key times {} s</text>"#, ml + 36.0, y + 4.0, times.join(", "));
     s.push_str("</svg>\n");
     s
+}
+
+/// Where the views go on the page: the data centre and scale (px per metre), the left and top
+/// margins, each view's plot size and the gap between views (px).
+struct Plot {
+    mid: DVec3,
+    scale: f64,
+    ml: f64,
+    mt: f64,
+    pw: f64,
+    ph: f64,
+    gap: f64,
+}
+
+/// View `pi` of the trace: title, grid with tick labels, axes, the grey spines and the sites' paths.
+fn plot_view(s: &mut String, t: &Trace, plot: &Plot, pi: usize, view: &View) {
+    let Plot { mid, scale, ml, mt, pw, ph, gap } = *plot;
+    let ox = ml + pi as f64 * (pw + gap);
+    let h0 = (view.h)(mid) - pw / 2.0 / scale;
+    let v0 = (view.v)(mid) - ph / 2.0 / scale;
+    let px = |h: f64| ox + (h - h0) * scale;
+    let py = |v: f64| mt + ph - (v - v0) * scale;
+    let _ = writeln!(s, r#"<defs><clipPath id="clip{pi}"><rect x="{ox}" y="{mt}" width="{pw}" height="{ph}"/></clipPath></defs>"#);
+    let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="13">{}</text>"#, ox + pw / 2.0, mt - 10.0, view.title);
+    // Grid and tick labels.
+    let step = nice_step(ph / scale, 6.0);
+    let decimals = (-step.log10().floor()).max(0.0) as usize;
+    let mut v = (v0 / step).ceil() * step;
+    while v <= v0 + ph / scale + 1e-12 {
+        let y = py(v);
+        let _ = writeln!(s, r##"<line x1="{ox}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#e6e6e6"/>"##, ox + pw);
+        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="end">{:.decimals$}</text>"#, ox - 5.0, y + 4.0, v + 0.0);
+        v += step;
+    }
+    let mut h = (h0 / step).ceil() * step;
+    while h <= h0 + pw / scale + 1e-12 {
+        let x = px(h);
+        let _ = writeln!(s, r##"<line x1="{x:.1}" y1="{mt}" x2="{x:.1}" y2="{:.1}" stroke="#e6e6e6"/>"##, mt + ph);
+        let _ = writeln!(s, r#"<text x="{x:.1}" y="{:.1}" text-anchor="middle">{:.decimals$}</text>"#, mt + ph + 16.0, h + 0.0);
+        h += step;
+    }
+    let _ = writeln!(s, r#"<rect x="{ox}" y="{mt}" width="{pw}" height="{ph}" fill="none" stroke="black"/>"#);
+    let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#, ox + pw / 2.0, mt + ph + 36.0, view.h_name);
+    let (lx, ly) = (ox - 50.0, mt + ph / 2.0);
+    let _ = writeln!(s, r#"<text x="{lx:.1}" y="{ly:.1}" text-anchor="middle" transform="rotate(-90 {lx:.1} {ly:.1})">{}</text>"#, view.v_name);
+    let _ = writeln!(s, r#"<g clip-path="url(#clip{pi})" fill="none" stroke-linejoin="round" stroke-linecap="round">"#);
+    for (_, spine) in &t.spines {
+        let _ = writeln!(s, r##"<polyline stroke="#a0a0a0" stroke-width="1" points="{}"/>"##, points(spine, |p| px((view.h)(*p)), |p| py((view.v)(*p))));
+    }
+    for (si, path) in t.paths.iter().enumerate() {
+        let c = COLORS[si % COLORS.len()];
+        let _ = writeln!(s, r#"<polyline stroke="{c}" stroke-width="1.6" points="{}"/>"#, points(path, |p| px((view.h)(*p)), |p| py((view.v)(*p))));
+        if let Some(p0) = path.first() {
+            let _ = writeln!(s, r#"<circle cx="{:.1}" cy="{:.1}" r="3.5" fill="{c}" stroke="none"/>"#, px((view.h)(*p0)), py((view.v)(*p0)));
+        }
+    }
+    let _ = writeln!(s, "</g>");
 }
 
 fn points(path: &[DVec3], x: impl Fn(&DVec3) -> f64, y: impl Fn(&DVec3) -> f64) -> String {
