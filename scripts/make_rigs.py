@@ -7,6 +7,8 @@ carries a `source` key that resolves in the rig's `sources` table. Each source t
 against the publication and what is an estimate. Lengths in metres, angles in degrees. See rigs/README.md.
 """
 import argparse
+import gzip
+import io
 import csv
 import json
 import math
@@ -297,21 +299,56 @@ def default_ansur_dir():
     return os.path.normpath(candidates[0])
 
 
-def load_ansur(directory):
-    """{sex: list of rows}, each row {column: float} in mm (weight in kg)."""
+FILES = (("male", "ANSUR_II_MALE_Public.csv"), ("female", "ANSUR_II_FEMALE_Public.csv"))
+EXTRACT = os.path.join(ROOT, "rigs", "ansur", "ansur2_torso.csv.gz")
+
+
+def columns():
+    """The ANSUR II columns the rigs use, in extract order."""
+    return ["stature", "weightkg"] + [c for _, c in MEASUREMENTS]
+
+
+def rows_of(sex, raw):
+    """Rows {column: float} in mm (weight in kg) from raw rows {column: text} of one sex."""
+    data = []
+    for r in raw:
+        row = {c: float(r[c]) for c in columns()}
+        row["weightkg"] /= 10.0  # the files hold tenths of a kilogram
+        data.append(row)
+    return data
+
+
+def raw_ansur(directory):
+    """{sex: raw rows} from the survey's public measurement files."""
     out = {}
-    for sex, fname in (("male", "ANSUR_II_MALE_Public.csv"), ("female", "ANSUR_II_FEMALE_Public.csv")):
-        path = os.path.join(directory, fname)
-        with open(path, newline="", encoding="latin-1") as f:
-            rows = list(csv.DictReader(f))
-        cols = ["stature", "weightkg"] + [c for _, c in MEASUREMENTS]
-        data = []
-        for r in rows:
-            row = {c: float(r[c]) for c in cols}
-            row["weightkg"] /= 10.0  # the files hold tenths of a kilogram
-            data.append(row)
-        out[sex] = data
+    for sex, fname in FILES:
+        with open(os.path.join(directory, fname), newline="", encoding="latin-1") as f:
+            out[sex] = list(csv.DictReader(f))
     return out
+
+
+def load_ansur(directory):
+    """{sex: list of rows}, each row {column: float} in mm (weight in kg), from the public files."""
+    return {sex: rows_of(sex, raw) for sex, raw in raw_ansur(directory).items()}
+
+
+def extract_bytes(directory):
+    """The checked-in extract (every subject's sex and the columns the rigs use, as the files give them,
+    male file first) as deterministic gzip bytes."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["sex"] + columns())
+    for sex, raw in raw_ansur(directory).items():
+        for r in raw:
+            w.writerow([sex] + [r[c] for c in columns()])
+    return gzip.compress(buf.getvalue().encode("utf-8"), 9, mtime=0)
+
+
+def load_extract(path=EXTRACT):
+    """{sex: list of rows} as load_ansur gives them, from the checked-in extract."""
+    with gzip.open(path, "rt", encoding="utf-8", newline="") as f:
+        raw = list(csv.DictReader(f))
+    return {sex: rows_of(sex, [r for r in raw if r["sex"] == sex]) for sex, _ in FILES}
 
 
 def solve3(m, v):
@@ -555,30 +592,46 @@ def outputs(data, root):
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--ansur", default=None, help="folder of the ANSUR II public CSV files")
+    ap.add_argument("--ansur", default=None,
+                    help="folder of the ANSUR II public CSV files (default ../shared/data/ansur2); without them the "
+                         "checked-in extract rigs/ansur/ansur2_torso.csv.gz is used")
     ap.add_argument("--check", action="store_true",
                     help="write nothing; fail if a checked-in file differs from what this script generates")
     args = ap.parse_args()
     root = ROOT
     ansur = args.ansur or default_ansur_dir()
-    if not os.path.exists(os.path.join(ansur, "ANSUR_II_MALE_Public.csv")):
-        sys.exit(f"make_rigs.py: no ANSUR II files in {ansur}; give their folder with --ansur DIR")
-    files = outputs(load_ansur(ansur), root)
+    have_files = os.path.exists(os.path.join(ansur, "ANSUR_II_MALE_Public.csv"))
+    if args.ansur and not have_files:
+        sys.exit(f"make_rigs.py: no ANSUR II files in {ansur}; give the folder holding ANSUR_II_MALE_Public.csv")
+    if have_files:
+        data = load_ansur(ansur)
+        files = {EXTRACT: extract_bytes(ansur)}
+        origin = f"the ANSUR II files in {ansur}"
+    elif os.path.exists(EXTRACT):
+        data = load_extract()
+        files = {}
+        origin = "the checked-in ANSUR II extract (the full files were not found, so the extract itself is not re-checked)"
+    else:
+        sys.exit(f"make_rigs.py: neither the ANSUR II files ({ansur}) nor the extract {EXTRACT} exist")
+    files.update(outputs(data, root))
     stale = []
-    for path, text in files.items():
+    for path, content in files.items():
+        binary = isinstance(content, bytes)
         old = None
         if os.path.exists(path):
-            with open(path, encoding="utf-8") as f:
+            with open(path, "rb" if binary else "r", **({} if binary else {"encoding": "utf-8"})) as f:
                 old = f.read()
+        if old == content:
+            continue
         if args.check:
-            if old != text:
-                stale.append(os.path.relpath(path, root))
-        elif old != text:
-            with open(path, "w", encoding="utf-8") as f:
-                f.write(text)
+            stale.append(os.path.relpath(path, root))
+        else:
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            with open(path, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})) as f:
+                f.write(content)
             print("wrote", os.path.relpath(path, root))
     if args.check:
         if stale:
             sys.exit("make_rigs.py --check: " + ", ".join(stale) + " differ from the generated text; run "
                      "python3 scripts/make_rigs.py and commit the result")
-        print(f"make_rigs.py --check: {len(files)} files match the ANSUR II data and the tables in the script")
+        print(f"make_rigs.py --check: {len(files)} files match {origin} and the tables in the script")

@@ -11,15 +11,10 @@ rm -rf "$out" && mkdir -p "$out"
 # Tests that write sample assets (tests/integration/gltf.rs: validator_samples) put them here too.
 export SPINERIG_TEST_OUT="$(cd "$out" && pwd)"
 
-echo "== rigs/*.json and rigs/README.md regenerate from the ANSUR II files (scripts/make_rigs.py --check)"
-# The survey files live outside the repository (../shared/data/ansur2, or SPINERIG_ANSUR); where they are
-# absent the check cannot run, and says so loudly instead of passing.
-ansur="${SPINERIG_ANSUR:-}"
-if [ -n "$ansur" ] || python3 -c "import sys; sys.path.insert(0, 'scripts'); import make_rigs, os; sys.exit(0 if os.path.isdir(make_rigs.default_ansur_dir()) else 1)" 2>/dev/null; then
-  python3 scripts/make_rigs.py --check ${ansur:+--ansur "$ansur"}
-else
-  echo "!! NOT CHECKED: ANSUR II files not found beside the repository (../shared/data/ansur2); set SPINERIG_ANSUR=DIR to run the rig regeneration check"
-fi
+echo "== rigs/*.json, rigs/README.md and the ANSUR II extract regenerate (scripts/make_rigs.py --check)"
+# From the survey's files where they are (../shared/data/ansur2, or SPINERIG_ANSUR=DIR), which also checks the
+# checked-in extract rigs/ansur/ansur2_torso.csv.gz; elsewhere (a clone on its own) from that extract.
+python3 scripts/make_rigs.py --check ${SPINERIG_ANSUR:+--ansur "$SPINERIG_ANSUR"}
 echo "== cargo fmt --check, cargo clippy -D warnings"
 cargo fmt --check
 cargo clippy --release --quiet --all-targets -- -D warnings
