@@ -39,7 +39,6 @@ struct Meta {
     scales: HashMap<String, f64>,
     joint_points: Vec<String>,
     bones: Vec<MetaBone>,
-    ansur_means: HashMap<String, HashMap<String, f64>>,
 }
 
 #[derive(Deserialize)]
@@ -158,47 +157,40 @@ impl Measurements {
         ]
     }
 
-    /// The targets of a rig: ANSUR II means of its sex (pooled 50/50 for a rig of unstated sex), every
-    /// length scaled by the rig's stature over the mean stature.
+    /// The targets of a rig: its own anthropometry (the ANSUR II regressions of its sample at its
+    /// stature and weight, so `--stature` / `--weight` move them).
     pub fn targets(rig: &Rig) -> Measurements {
-        let d = data();
-        let male = sex_of(rig);
-        let mean = |k: &str| male * d.meta.ansur_means["male"][k] + (1.0 - male) * d.meta.ansur_means["female"][k];
-        let s = rig.anthropometry.stature / mean("stature");
-        let m = |k: &str| mean(k) * s;
+        let a = &rig.anthropometry;
         Measurements {
-            stature: rig.anthropometry.stature,
-            cervicale_height: m("cervicaleheight"),
-            acromial_height: m("acromialheight"),
-            chest_height: m("chestheight"),
-            waist_height: m("waistheightomphalion"),
-            iliocristale_height: m("iliocristaleheight"),
-            buttock_height: m("buttockheight"),
-            biacromial_breadth: m("biacromialbreadth"),
-            bideltoid_breadth: m("bideltoidbreadth"),
-            chest_breadth: m("chestbreadth"),
-            chest_depth: m("chestdepth"),
-            chest_circumference: m("chestcircumference"),
-            waist_breadth: m("waistbreadth"),
-            waist_depth: m("waistdepth"),
-            waist_circumference: m("waistcircumference"),
-            hip_breadth: m("hipbreadth"),
-            buttock_depth: m("buttockdepth"),
-            buttock_circumference: m("buttockcircumference"),
+            stature: a.stature,
+            cervicale_height: a.cervicale_height,
+            acromial_height: a.acromial_height,
+            chest_height: a.chest_height,
+            waist_height: a.waist_height,
+            iliocristale_height: a.iliocristale_height,
+            buttock_height: a.buttock_height,
+            biacromial_breadth: a.shoulder_breadth,
+            bideltoid_breadth: a.bideltoid_breadth,
+            chest_breadth: a.chest_breadth,
+            chest_depth: a.chest_depth,
+            chest_circumference: a.chest_circumference,
+            waist_breadth: a.waist_breadth,
+            waist_depth: a.waist_depth,
+            waist_circumference: a.waist_circumference,
+            hip_breadth: a.hip_breadth,
+            buttock_depth: a.hip_depth,
+            buttock_circumference: a.buttock_circumference,
         }
     }
 }
 
-/// The rig's sex as the weight of the male shape: 1 for a name containing `male` (not `female`), 0 for
-/// `female`, 0.5 otherwise.
-fn sex_of(rig: &Rig) -> f64 {
-    let n = rig.name.to_ascii_lowercase();
-    if n.contains("female") {
-        0.0
-    } else if n.contains("male") {
-        1.0
-    } else {
-        0.5
+/// The rig's sex as the weight of the male shape, from the sample its body model was fitted on:
+/// 1 for `male`, 0 for `female`, 0.5 for `pooled` (both sexes weighted equally) or anything else.
+pub fn male_share(rig: &Rig) -> f64 {
+    match rig.anthropometry.model.sample.as_str() {
+        "male" => 1.0,
+        "female" => 0.0,
+        _ => 0.5,
     }
 }
 
@@ -270,10 +262,14 @@ struct Section {
 }
 
 /// The section at height `y` of the loop of `tris` that passes closest to the vertical axis x = 0
-/// (the torso, not an arm), or `None` if the plane misses the mesh.
-fn section(points: &[DVec3], tris: &[[u32; 3]], y: f64) -> Option<Section> {
+/// (the torso, not an arm), or `None` if the plane misses the mesh. With `arm` (per point, the skin
+/// share of the left and right arm), the points of the loop that are mostly arm skin (the armpit's
+/// fold where the loop runs into it) are left out of the extents and hull: a caliper and a tape
+/// measure the torso.
+fn section(points: &[DVec3], tris: &[[u32; 3]], y: f64, arm: Option<&[[f64; 2]]>) -> Option<Section> {
     let mut edge_id: HashMap<(u32, u32), usize> = HashMap::new();
     let mut cut: Vec<(f64, f64)> = Vec::new();
+    let mut is_arm: Vec<bool> = Vec::new();
     let mut parent: Vec<usize> = Vec::new();
     fn find(parent: &mut [usize], mut i: usize) -> usize {
         while parent[i] != i {
@@ -294,6 +290,10 @@ fn section(points: &[DVec3], tris: &[[u32; 3]], y: f64) -> Option<Section> {
                     let s = (y - pa.y) / (pb.y - pa.y);
                     let p = pa + (pb - pa) * s;
                     cut.push((p.x, p.z));
+                    is_arm.push(arm.is_some_and(|sh| {
+                        let share = |i: u32| sh[i as usize][0] + sh[i as usize][1];
+                        share(a) * (1.0 - s) + share(b) * s > 0.5
+                    }));
                     parent.push(parent.len());
                     cut.len() - 1
                 });
@@ -308,7 +308,10 @@ fn section(points: &[DVec3], tris: &[[u32; 3]], y: f64) -> Option<Section> {
     }
     let seed = (0..cut.len()).min_by(|&a, &b| cut[a].0.abs().total_cmp(&cut[b].0.abs()))?;
     let root = find(&mut parent, seed);
-    let mut pts: Vec<(f64, f64)> = (0..cut.len()).filter(|&i| find(&mut parent, i) == root).map(|i| cut[i]).collect();
+    let mut pts: Vec<(f64, f64)> = (0..cut.len()).filter(|&i| find(&mut parent, i) == root && !is_arm[i]).map(|i| cut[i]).collect();
+    if pts.is_empty() {
+        return None;
+    }
     let (mut s, mut first) = (Section { min_x: 0.0, max_x: 0.0, min_z: 0.0, max_z: 0.0, perimeter: 0.0 }, true);
     for &(x, z) in &pts {
         if first {
@@ -462,7 +465,7 @@ fn landmarks(d: &Data, p: &[DVec3]) -> Landmarks {
 fn measure_points(d: &Data, p: &[DVec3], lm: &Landmarks) -> Measurements {
     let acr = (p[lm.acromion[0]].y + p[lm.acromion[1]].y) / 2.0;
     let tris = &d.point_triangles;
-    let sec = |y: f64| section(p, tris, y).unwrap_or(Section { min_x: 0.0, max_x: 0.0, min_z: 0.0, max_z: 0.0, perimeter: 0.0 });
+    let sec = |y: f64| section(p, tris, y, Some(&lm.arm_share)).unwrap_or(Section { min_x: 0.0, max_x: 0.0, min_z: 0.0, max_z: 0.0, perimeter: 0.0 });
     let (chest, waist, butt) = (sec(p[lm.chest].y), sec(p[lm.navel].y), sec(p[lm.buttock].y));
     // Bideltoid: across the upper arms lowered to hanging (each arm's points linearly blended, by their
     // arm skin weight, with their swing about the shoulder joint that makes shoulder–elbow vertical), the
@@ -507,19 +510,14 @@ fn measure_points(d: &Data, p: &[DVec3], lm: &Landmarks) -> Measurements {
 }
 
 /// MakeHuman's weight parameter (0 = minimum, 0.5 = average, 1 = maximum) for a rig: its body mass
-/// index against the ANSUR II mean of its sex, ±8 kg/m² spanning the range.
-fn weight_param(rig: &Rig) -> f64 {
-    let d = data();
-    let male = sex_of(rig);
-    let mean = |k: &str| male * d.meta.ansur_means["male"][k] + (1.0 - male) * d.meta.ansur_means["female"][k];
-    let mean_bmi = mean("weightkg") / mean("stature").powi(2);
-    let bmi = rig_weight(rig).map_or(mean_bmi, |w| w / rig.anthropometry.stature.powi(2));
-    (0.5 + (bmi - mean_bmi) / 16.0).clamp(0.0, 1.0)
-}
-
-/// The rig's body weight in kilograms when it states one.
-fn rig_weight(_rig: &Rig) -> Option<f64> {
-    None
+/// index against the mean of its sample at its stature (the sample's regression of weight on
+/// stature), ±8 kg/m² spanning the range.
+pub fn weight_param(rig: &Rig) -> f64 {
+    let a = &rig.anthropometry;
+    let w = &a.model.weight_on_stature;
+    let mean_kg = w.intercept + w.per_stature * a.stature;
+    let bmi_diff = (a.weight_kg - mean_kg) / a.stature.powi(2);
+    (0.5 + bmi_diff / 16.0).clamp(0.0, 1.0)
 }
 
 /// Blends the macro shapes: `male` in [0, 1] (0 female), `weight` in [0, 1] (0.5 average); metres,
@@ -546,7 +544,7 @@ impl Figure {
     pub fn build(rig: &Rig) -> Figure {
         let d = data();
         let targets = Measurements::targets(rig);
-        let mut p = blend(d, sex_of(rig), weight_param(rig));
+        let mut p = blend(d, male_share(rig), weight_param(rig));
         let lm = landmarks(d, &p);
         // Uniform scale to the stature, about the floor below the midline.
         let k = targets.stature / p[lm.top].y;
@@ -591,7 +589,7 @@ impl Figure {
         // Lateral fit: per-level scales in breadth (about x = 0) and depth (about the section's centre),
         // smooth in height, 1 from the neck up; arms follow their shoulder rigidly.
         let levels = [targets.buttock_height, targets.waist_height, targets.chest_height, targets.acromial_height, targets.cervicale_height];
-        let centre: Vec<f64> = levels.iter().map(|&y| section(&v, &d.point_triangles, y).map_or(0.0, |s| (s.min_z + s.max_z) / 2.0)).collect();
+        let centre: Vec<f64> = levels.iter().map(|&y| section(&v, &d.point_triangles, y, None).map_or(0.0, |s| (s.min_z + s.max_z) / 2.0)).collect();
         let cz = Monotone::new(levels.to_vec(), centre, false);
         // Squareness: a push of the section's diagonals (1 + κ·sin²2θ about its centre, θ in the section
         // normalized by the target breadth and depth) that changes the circumference, not the extents.
@@ -637,7 +635,7 @@ impl Figure {
         };
         let mut thick = 1.0;
         let mut out = apply(&sx, &sz, &kappa, thick);
-        for _ in 0..24 {
+        for _ in 0..40 {
             let m = measure_points(d, &out, &lm);
             let ratio = |t: f64, x: f64| {
                 if x > 1e-6 { (t / x).clamp(0.5, 2.0).powf(0.7) } else { 1.0 }

@@ -5,12 +5,14 @@ use clap::Args;
 use spinerig::body::Figure;
 use spinerig::report;
 
-use super::common::RigArg;
+use super::common::{BodyArgs, RigArg};
 
 #[derive(Args, Debug)]
 pub struct BodyCli {
     #[command(flatten)]
     rig: RigArg,
+    #[command(flatten)]
+    body: BodyArgs,
     /// Print `{"rig", "measurements": [{"name", "value", "target", "error"}]}` (metres; error = value /
     /// target − 1) instead of a table.
     #[arg(long)]
@@ -18,7 +20,7 @@ pub struct BodyCli {
 }
 
 pub fn run(c: BodyCli) -> Result<()> {
-    let rig = c.rig.load()?;
+    let rig = c.body.apply(c.rig.load()?)?;
     let fig = Figure::build(&rig);
     if c.json {
         println!("{}", report::body_json(&rig, &fig));

@@ -11,16 +11,90 @@ use crate::common::run_ok;
 
 const RIGS: [&str; 3] = ["adult-average", "male-95", "female-5"];
 
-/// Every measurement of the built mesh within 3 % of the rig's target, on every built-in rig.
+fn assert_within_3_percent(label: &str, fig: &Figure) {
+    for ((m, v), (_, t)) in fig.measured.rows().into_iter().zip(fig.targets.rows()) {
+        assert!(t > 0.0 && v.is_finite(), "{label} {m}: {v} vs {t}");
+        assert!((v / t - 1.0).abs() <= 0.03, "{label} {m}: mesh {:.1} mm, target {:.1} mm ({:+.2} %)", v * 1e3, t * 1e3, (v / t - 1.0) * 100.0);
+    }
+}
+
+/// The sample's mean body weight at the rig's stature ± `sds` residual SDs (kg).
+fn weight_at(rig: &Rig, sds: f64) -> f64 {
+    let a = &rig.anthropometry;
+    let w = &a.model.weight_on_stature;
+    w.intercept + w.per_stature * a.stature + sds * w.sd
+}
+
+/// Every measurement of the built mesh within 3 % of the rig's own anthropometry, on every built-in
+/// rig, and for a light and a heavy body of its sample (its mean weight at that stature ∓ one residual
+/// SD) and a shorter and taller one.
 #[test]
 fn measurements_match_targets_within_3_percent() {
     for name in RIGS {
         let rig = Rig::resolve(name).unwrap();
         let fig = Figure::build(&rig);
-        for ((m, v), (_, t)) in fig.measured.rows().into_iter().zip(fig.targets.rows()) {
-            assert!(t > 0.0 && v.is_finite(), "{name} {m}: {v} vs {t}");
-            assert!((v / t - 1.0).abs() <= 0.03, "{name} {m}: mesh {:.1} mm, target {:.1} mm ({:+.2} %)", v * 1e3, t * 1e3, (v / t - 1.0) * 100.0);
+        assert_eq!(fig.targets.chest_circumference, rig.anthropometry.chest_circumference);
+        assert_eq!(fig.targets.biacromial_breadth, rig.anthropometry.shoulder_breadth);
+        assert_within_3_percent(name, &fig);
+        for sds in [-1.0, 1.0] {
+            let w = weight_at(&rig, sds);
+            let body = rig.with_body(None, Some(w), name).unwrap();
+            let fig = Figure::build(&body);
+            assert_eq!(fig.targets.waist_circumference, body.anthropometry.waist_circumference);
+            assert_within_3_percent(&format!("{name} at {w:.1} kg"), &fig);
         }
+        for k in [0.95, 1.05] {
+            let body = rig.with_body(Some(rig.anthropometry.stature * k), None, name).unwrap();
+            assert_within_3_percent(&format!("{name} at stature x{k}"), &Figure::build(&body));
+        }
+    }
+}
+
+/// The body follows the rig's weight: a heavier body (same stature) has a larger waist circumference
+/// and a larger waist breadth, across the sample's weights; the sex comes from the rig's sample.
+#[test]
+fn heavier_weight_gives_a_larger_waist() {
+    for name in RIGS {
+        let rig = Rig::resolve(name).unwrap();
+        let mut last: Option<(f64, f64, f64)> = None;
+        for sds in [-2.0, -1.0, 0.0, 1.0, 2.0] {
+            let w = weight_at(&rig, sds);
+            let fig = Figure::build(&rig.with_body(None, Some(w), name).unwrap());
+            let (c, b) = (fig.measured.waist_circumference, fig.measured.waist_breadth);
+            if let Some((w0, c0, b0)) = last {
+                assert!(c > c0 + 0.01 && b > b0, "{name}: waist {:.1} mm at {w:.1} kg, {:.1} mm at {w0:.1} kg", c * 1e3, c0 * 1e3);
+            }
+            last = Some((w, c, b));
+        }
+    }
+    let male = Rig::resolve("male-95").unwrap();
+    let female = Rig::resolve("female-5").unwrap();
+    assert_eq!(spinerig::body::male_share(&male), 1.0);
+    assert_eq!(spinerig::body::male_share(&female), 0.0);
+    assert_eq!(spinerig::body::male_share(&Rig::resolve("adult-average").unwrap()), 0.5);
+    // The same rig renamed keeps its sex: it comes from the body model, not the name.
+    let mut renamed = female.clone();
+    renamed.name = "male-like-name".into();
+    assert_eq!(spinerig::body::male_share(&renamed), 0.0);
+}
+
+/// `spinerig body --weight` and `--stature` re-size the body the report measures.
+#[test]
+fn body_report_follows_weight_and_stature() {
+    let waist = |args: &[&str]| -> (f64, f64) {
+        let mut a = vec!["body", "--rig", "male-95", "--json"];
+        a.extend_from_slice(args);
+        let v: serde_json::Value = serde_json::from_str(&run_ok(&a)).unwrap();
+        let row = v["measurements"].as_array().unwrap().iter().find(|r| r["name"] == "waist_circumference").unwrap().clone();
+        (row["value"].as_f64().unwrap(), row["target"].as_f64().unwrap())
+    };
+    let (v0, t0) = waist(&[]);
+    let (v1, t1) = waist(&["--weight", "110"]);
+    let (v2, t2) = waist(&["--stature", "1.7"]);
+    assert!(t1 > t0 + 0.05 && v1 > v0 + 0.05, "{t0} {t1} {v0} {v1}");
+    assert!(t2 < t0 && v2 < v0, "{t0} {t2}");
+    for (v, t) in [(v0, t0), (v1, t1), (v2, t2)] {
+        assert!((v / t - 1.0).abs() < 0.03);
     }
 }
 
