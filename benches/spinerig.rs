@@ -6,7 +6,7 @@ use std::path::Path;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use spinerig::asset::Asset;
-use spinerig::bend::{BendParams, bend};
+use spinerig::bend::{BendParams, Extensions, bend};
 use spinerig::clip::{self, Clip, Length};
 use spinerig::rig::{Angles, Rig};
 use spinerig::torso::SkinMode;
@@ -24,6 +24,10 @@ fn bend_one(c: &mut Criterion) {
     resisted.resistor = Some(10);
     resisted.resistance = 1.0;
     group.bench_function("resisted_saturating_18_joints_3_dof", |b| b.iter(|| bend(&rig, black_box(&rest), black_box(&resisted)).unwrap()));
+    // The Figure 1 target with coupling and posture-dependent limits on: the cost of the extensions.
+    let mut coupled = fig1.clone();
+    coupled.ext = Extensions { coupling: true, coupled_limits: true, free_axial: false };
+    group.bench_function("figure1_coupled_18_joints_3_dof", |b| b.iter(|| bend(&rig, black_box(&rest), black_box(&coupled)).unwrap()));
     group.finish();
 }
 

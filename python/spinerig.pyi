@@ -78,6 +78,8 @@ def bend(
     resistor: Joint | None = None,
     resistance: float | None = None,
     zero_interp: bool = True,
+    coupling: bool = False,
+    coupled_limits: bool = False,
 ) -> BendResult:
     """Bend the spine towards ``target`` with Bendspine, as ``spinerig bend --json``.
 

@@ -144,6 +144,53 @@ SOURCES = {
               "(1986 women), rows unweighted (the report's summary statistics are weighted to the Army population "
               "and differ by about 1%). Means, percentiles and least-squares regressions m = intercept + "
               "per_stature * stature + per_kg * weight computed from these files by scripts/make_rigs.py.",
+    "COUPLING_LUMBAR": "Axial rotation coupled to lateral bending, T12-L1..L5-S1: ten lumbar specimens (T12-S1, "
+                       "33.8 +- 11.1 years) under pure 6 Nm lateral bending moments; primary lateral bending 3.0 "
+                       "degrees at T12-L1 rising to 4.9 at L4-L5 and 3.4 at L5-S1; coupled axial rotation 1.5 "
+                       "degrees at T12-L1 decreasing to 0.2 at L5-S1, contralateral to the bending at every level "
+                       "except L5-S1 (Normal coupling behavior between axial rotation and lateral bending in the "
+                       "lumbar spine. Biomed Sci Instrum 45:131-136, 2009, Medical College of Wisconsin, PMID "
+                       "19369752; verified in the abstract, authors not checked). Ratios (coupled axial / primary "
+                       "lateral): T12-L1 1.5/3.0 = +0.5 and L5-S1 0.2/3.4 = -0.059 (ipsilateral) from the abstract; "
+                       "L1-L2..L4-L5 are an estimate, the coupled rotation interpolated linearly from 1.5 to 0.2 "
+                       "over T12-L1..L5-S1 and the primary bending from 3.0 to 4.9 over T12-L1..L4-L5 (the abstract "
+                       "gives only the ends). Sign in the rig's axes: positive lateral bends right, positive axial "
+                       "turns the front left, so contralateral coupling is a positive ratio.",
+    "COUPLING_CERVICAL": "Axial rotation coupled to lateral bending, C2-C3..C7-T1: to the same side as the bending at "
+                         "every lower cervical level (Cook C, Hegedus E, Showalter C, Sizer PS. Coupling behavior of "
+                         "the cervical spine: a systematic review of the literature. J Manipulative Physiol Ther "
+                         "29(7):570-575, 2006: 100% agreement among the 3-D studies for C2-C3 and below; verified in "
+                         "the abstract). Magnitude: White & Panjabi 1990 (chapter 2, coupling in the lower cervical "
+                         "spine, after Lysell 1969) give about 2 degrees of axial rotation for every 3 of lateral "
+                         "bending at C2 and 1 for every 7.5 at C7, recalled, not checked against the book; taken as "
+                         "-0.667 at C2-C3 and -0.133 at C7-T1 with C3-C4..C6-C7 interpolated linearly (estimate). "
+                         "Negative = ipsilateral in the rig's axes.",
+    "COUPLING_UPPER_CERVICAL": "No coupling at C0-C1 and C1-C2 (ratio 0): the coupling direction of the upper "
+                               "cervical segments varies between studies (Cook et al. 2006, J Manipulative Physiol "
+                               "Ther 29(7):570-575, verified in the abstract), so no sign is claimed.",
+    "COUPLING_THORACIC": "No coupling at T1-T2..T11-T12 (ratio 0): no consistent thoracic coupling pattern across "
+                         "eight in vivo and in vitro studies, which showed ipsilateral, contralateral or mixed "
+                         "behaviour (Sizer PS, Brismee JM, Cook C. Coupling behavior of the thoracic spine: a "
+                         "systematic review of the literature. J Manipulative Physiol Ther 30(5):390-399, 2007; "
+                         "verified in the abstract).",
+    "POSTURE_CERVICAL": "Axial range of C2-C3..C6-C7 shrinking with flexion, to none at the flexion limit "
+                        "(axial_shrink_at_flexion_limit 1.0): the cervical flexion-rotation test holds the neck in "
+                        "end-range flexion because that limits the rotation of the mid and lower cervical spine, "
+                        "isolating C1-C2, with a normal range of about 44 degrees to each side (Hall T, Robinson K. "
+                        "The flexion-rotation test and active cervical mobility. Man Ther 9(4):197-202, 2004, as "
+                        "reproduced by clinical test references; the 44 degrees verified in such a reproduction, "
+                        "not in the paper). With White & Panjabi's C0-C1 and C1-C2 ranges (5 + 40 degrees) left "
+                        "whole, this rig turns the head 45 degrees each side with the neck fully flexed; the linear "
+                        "shrink in between is an estimate.",
+    "POSTURE_TRUNK": "Axial range of the thoracic and lumbar joints (C7-T1..L5-S1) shrinking by 5% at the flexion "
+                     "limit (axial_shrink_at_flexion_limit 0.05): trunk rotation decreased by 5% (1.9 degrees) when "
+                     "the spine was flexed at 45 degrees of forward trunk inclination (Montgomery T, Boocock M, Hing "
+                     "W. The effects of spinal posture and pelvic fixation on trunk rotation range of motion. Clin "
+                     "Biomech 26:707-712, 2011; verified in the abstract), and mid-thoracic rotation range was "
+                     "significantly smaller from end-range flexion than from neutral (Edmondston SJ et al., J "
+                     "Manipulative Physiol Ther 30(3):193-199, 2007; verified in the abstract, magnitude not in "
+                     "it). Taking the 5% as the loss at every joint's flexion limit, linear in between, is an "
+                     "estimate (the subjects' flexed posture need not reach every joint's limit).",
 }
 
 THORACOLUMBAR_JOINTS = (["C7_T1"] + [f"T{i}_T{i+1}" for i in range(1, 12)] + ["T12_L1"]
@@ -200,6 +247,35 @@ def rest_flexion(j):
     if j in ("C2_C3", "C3_C4", "C4_C5", "C5_C6", "C6_C7"):
         return -CERVICAL_LORDOSIS / 5.0, "CERVICAL_LORDOSIS"
     return 0.0, "REST_ZERO"
+
+
+LUMBAR_LEVELS = ["T12_L1", "L1_L2", "L2_L3", "L3_L4", "L4_L5", "L5_S1"]
+LOWER_CERVICAL = ["C2_C3", "C3_C4", "C4_C5", "C5_C6", "C6_C7", "C7_T1"]
+
+
+def coupling(j):
+    """(axial per lateral, source key) of joint j; see the COUPLING_* sources."""
+    if j in LUMBAR_LEVELS:
+        k = LUMBAR_LEVELS.index(j)
+        axial = 1.5 + (0.2 - 1.5) * k / 5.0
+        lateral = 3.4 if j == "L5_S1" else 3.0 + (4.9 - 3.0) * k / 4.0
+        sign = -1.0 if j == "L5_S1" else 1.0
+        return round(sign * axial / lateral, 4), "COUPLING_LUMBAR"
+    if j in LOWER_CERVICAL:
+        k = LOWER_CERVICAL.index(j)
+        return round(-(2.0 / 3.0 + (1.0 / 7.5 - 2.0 / 3.0) * k / 5.0), 4), "COUPLING_CERVICAL"
+    if j in ("C0_C1", "C1_C2"):
+        return 0.0, "COUPLING_UPPER_CERVICAL"
+    return 0.0, "COUPLING_THORACIC"
+
+
+def posture_limits(j):
+    """(axial shrink at the flexion limit, source key) of joint j; see the POSTURE_* sources."""
+    if j in ("C0_C1", "C1_C2"):
+        return None, None
+    if j in LOWER_CERVICAL[:-1]:
+        return 1.0, "POSTURE_CERVICAL"
+    return 0.05, "POSTURE_TRUNK"
 
 
 def lerp_table(table, name):
@@ -496,6 +572,11 @@ def build(data, name, description, sex, which, rom_scale, rom_source, cervical=F
             "flexion_axis": fa,
             "source": {"limits": limits_src, "rest": rest_src, "disk_height": disc_src, "flexion_axis": axis_src},
         })
+        ratio, coupling_src = coupling(j)
+        joints[-1]["coupling"] = {"axial_per_lateral": ratio, "source": coupling_src}
+        shrink, posture_src = posture_limits(j)
+        if shrink is not None:
+            joints[-1]["posture_limits"] = {"axial_shrink_at_flexion_limit": shrink, "source": posture_src}
     for j in joints[:-1]:
         v = j["name"].split("_")[1]
         (w, h, dd), src = body(v)
@@ -526,7 +607,8 @@ def build(data, name, description, sex, which, rom_scale, rom_source, cervical=F
     key = anthropometry["source"]
     if key not in sources:
         sources[key] = " ; ".join(sources[p] for p in key.split("+"))
-    used = {j["source"][f] for j in joints for f in j["source"]} | {v["source"] for v in vertebrae} | {key}
+    used = ({j["source"][f] for j in joints for f in j["source"]} | {v["source"] for v in vertebrae} | {key}
+            | {j[f]["source"] for j in joints for f in ("coupling", "posture_limits") if f in j})
     sources = {s: val for s, val in sorted(sources.items()) if s in used}
     return {"name": name, "description": description, "sources": sources, "anthropometry": anthropometry,
             "joints": joints, "vertebrae": vertebrae}

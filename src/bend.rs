@@ -36,13 +36,35 @@ pub struct BendParams {
     pub resistance: f64,
     /// Zero interpolation: interpolate through the rest position.
     pub zero_interp: bool,
+    /// Options beyond the paper's model (all off by default).
+    pub ext: Extensions,
+}
+
+/// Options beyond the paper's model, all off by default, so that a bend without them is the paper's
+/// Bendspine exactly. The rules are in ARCHITECTURE.md ("Beyond the paper").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Extensions {
+    /// Axial rotation coupled to lateral bending by each joint's `coupling` ratio.
+    pub coupling: bool,
+    /// Axial ranges that shrink with flexion by each joint's `posture_limits` rule.
+    pub coupled_limits: bool,
+    /// With `coupling`: no axial target. The joints' own twists hold and the axial sum follows the
+    /// coupling (`target.axial` is ignored and the result's is the sum reached).
+    pub free_axial: bool,
+}
+
+impl Extensions {
+    /// True when any option changes the solve.
+    pub fn any(&self) -> bool {
+        self.coupling || self.coupled_limits
+    }
 }
 
 impl BendParams {
     /// A bend of every joint of a rig with `n` joints to `target`, with the defaults (ARCHITECTURE.md): every joint
     /// active, the initiator in the middle, no resistor, zero interpolation yes.
     pub fn new(n: usize, target: Angles) -> Self {
-        BendParams { target, from: 0, to: n.saturating_sub(1), initiator: None, resistor: None, resistance: 0.0, zero_interp: true }
+        BendParams { target, from: 0, to: n.saturating_sub(1), initiator: None, resistor: None, resistance: 0.0, zero_interp: true, ext: Extensions::default() }
     }
 
     /// The active range as `(low index, high index)`.
@@ -61,7 +83,8 @@ impl BendParams {
     pub fn problems(&self, n: usize) -> Vec<Problem> {
         let mut out = Vec::new();
         for d in Dof::ALL {
-            if !self.target[d].is_finite() {
+            let free = d == Dof::Axial && self.ext.free_axial;
+            if !free && !self.target[d].is_finite() {
                 out.push(Problem::new(FieldPath::root().field("target").field(d.name()), Kind::NotFinite, "is not a finite number of degrees"));
             }
         }
@@ -73,6 +96,9 @@ impl BendParams {
             out.push(Problem::new("resistance", Kind::OutOfRange, format!("{} must be between 0 and 1 (0 = none, 1 = full)", self.resistance)));
         }
         let k = self.initiator_index();
+        if self.ext.free_axial && !self.ext.coupling {
+            out.push(Problem::new("coupling", Kind::Conflict, "is off, but a free axial sum follows the coupling; turn coupling on or give an axial target"));
+        }
         let outside = |j: usize| format!("joint {j} lies outside the active range {a}..={b}; choose a joint between from and to");
         if k < a || k > b {
             out.push(Problem::new("initiator", Kind::OutOfRange, outside(k)));
@@ -130,6 +156,9 @@ pub fn bend(rig: &Rig, current: &[Angles], params: &BendParams) -> Result<BendRe
     if current.len() != n {
         return Err(Error::at(pose, "joints", Kind::Mismatch, format!("has {} joints but rig `{}` has {n}", current.len(), rig.name)));
     }
+    if params.ext.any() {
+        return bend_extended(rig, current, params);
+    }
     let mut joints = current.to_vec();
     let mut reached = [true; 3];
     let mut capacity = [0.0; 3];
@@ -167,6 +196,93 @@ pub fn bend(rig: &Rig, current: &[Angles], params: &BendParams) -> Result<BendRe
     }
     let sum = sums(&joints);
     Ok(BendResult { joints, target: params.target, sum, reached: Reached::from_array(reached), capacity: Angles::from_array(capacity) })
+}
+
+/// A current angle checked against its joint's limits: an error when not finite or outside them, else the
+/// angle clamped onto them (values a hair outside, from a JSON round trip, count as on the limit).
+fn checked_angle(rig: &Rig, current: &[Angles], i: usize, d: Dof) -> Result<f64> {
+    let j = &rig.joints[i];
+    let [lo, hi] = j.limits.get(d);
+    let c = current[i][d];
+    let at = || FieldPath::root().field("joints").index(i).label(&j.name).field(d.name());
+    let pose = Source::Value("current pose");
+    if !c.is_finite() {
+        return Err(Error::at(pose, at(), Kind::NotFinite, "is not a finite number"));
+    }
+    let eps = 1e-7 * (1.0 + hi.abs().max(lo.abs()));
+    if c < lo - eps || c > hi + eps {
+        return Err(Error::at(pose, at(), Kind::OutOfRange, format!("{c} lies outside the joint's limits [{lo}, {hi}]; give a pose within the limits")));
+    }
+    Ok(c.clamp(lo, hi))
+}
+
+/// The bend with [`Extensions`] (ARCHITECTURE.md, "Beyond the paper"): flexion first, then lateral,
+/// each as the paper's DOF solve; then the axial DOF over each joint's own twist `t_i = axial_i − c_i`,
+/// `c_i = κ_i·(lateral_i − rest_i)` its coupled part (0 without coupling), inside the axial limits at its
+/// new flexion (posture-dependent with `coupled_limits`) shifted by `c_i`. The own twists sum to the
+/// axial target minus `Σc_i` (or hold with a free axial sum). An active joint outside its
+/// posture-dependent range is moved onto it first; frozen joints never move.
+fn bend_extended(rig: &Rig, current: &[Angles], params: &BendParams) -> Result<BendResult> {
+    let n = rig.joints.len();
+    let mut joints = current.to_vec();
+    for (i, j) in joints.iter_mut().enumerate() {
+        for d in Dof::ALL {
+            j[d] = checked_angle(rig, current, i, d)?;
+        }
+    }
+    let start = joints.clone();
+    let (a, b) = params.range();
+    let mut reached = [true; 3];
+    let mut capacity = [0.0; 3];
+    let mut s = Scratch::with_capacity(n);
+    for d in [Dof::Flexion, Dof::Lateral] {
+        for (i, j) in rig.joints.iter().enumerate() {
+            [s.lo[i], s.hi[i]] = j.limits.get(d);
+            s.rest[i] = j.rest[d];
+            s.cur[i] = joints[i][d];
+        }
+        let out = bend_dof(&mut s, params, params.target[d]);
+        reached[d as usize] = out.reached;
+        capacity[d as usize] = out.capacity;
+        for (i, j) in joints.iter_mut().enumerate() {
+            j[d] = s.cur[i];
+        }
+    }
+    let coupled = |i: usize, lateral: f64| {
+        let j = &rig.joints[i];
+        if params.ext.coupling { j.axial_per_lateral() * (lateral - j.rest.lateral) } else { 0.0 }
+    };
+    let mut c_sum = 0.0;
+    for (i, j) in rig.joints.iter().enumerate() {
+        let c_new = coupled(i, joints[i].lateral);
+        let own = start[i].axial - coupled(i, start[i].lateral);
+        let [lo, hi] = if params.ext.coupled_limits { j.axial_limits_at(joints[i].flexion) } else { j.limits.axial };
+        let (mut lo, mut hi) = (lo - c_new, hi - c_new);
+        if i < a || i > b {
+            // Frozen: never moves, whatever range its posture gives it.
+            lo = lo.min(own);
+            hi = hi.max(own);
+        }
+        s.lo[i] = lo;
+        s.hi[i] = hi;
+        s.rest[i] = j.rest.axial.clamp(lo, hi);
+        s.cur[i] = own.clamp(lo, hi);
+        c_sum += c_new;
+    }
+    let own_target = if params.ext.free_axial { s.sum() } else { params.target.axial - c_sum };
+    let out = bend_dof(&mut s, params, own_target);
+    for (i, j) in joints.iter_mut().enumerate() {
+        // Frozen joints keep their angle exactly (own twist + coupled part could round).
+        j.axial = if i < a || i > b { start[i].axial } else { s.cur[i] + coupled(i, j.lateral) };
+    }
+    let sum = sums(&joints);
+    let mut target = params.target;
+    if params.ext.free_axial {
+        target.axial = sum.axial;
+    }
+    reached[1] = (sum.axial - target.axial).abs() <= SUM_TOLERANCE;
+    capacity[1] = out.capacity + c_sum;
+    Ok(BendResult { joints, target, sum, reached: Reached::from_array(reached), capacity: Angles::from_array(capacity) })
 }
 
 /// How fast joints already past their rest relax while the spine unbends: at most
@@ -514,15 +630,52 @@ pub struct BendSpec {
     #[arg(long, value_name = "yes|no", value_parser = parse_yes_no)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub zero_interp: Option<bool>,
+    /// Options beyond the paper: coupling and posture-dependent limits.
+    #[command(flatten)]
+    #[serde(flatten)]
+    pub ext: ExtensionSpec,
 }
 
-/// Parses a yes/no answer: `yes`/`true` or `no`/`false`, any case (the command line's `yes|no` and a
-/// clip's `"yes"`/`"no"` strings).
+/// The switches of [`Extensions`] as given on the command line (`--coupling on`, `--coupled-limits on`)
+/// or in a clip's move (`"coupling": "on"`); unset means off.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, clap::Args)]
+pub struct ExtensionSpec {
+    /// Couple axial rotation to lateral bending by the rig's per-joint ratios (on|off, default off).
+    #[arg(long, value_name = "on|off", value_parser = parse_yes_no)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coupling: Option<bool>,
+    /// Shrink each joint's axial range with its flexion by the rig's rules (on|off, default off).
+    #[arg(long, value_name = "on|off", value_parser = parse_yes_no)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coupled_limits: Option<bool>,
+}
+
+impl ExtensionSpec {
+    /// The options these switches turn on.
+    pub fn extensions(&self) -> Extensions {
+        Extensions { coupling: self.coupling.unwrap_or(false), coupled_limits: self.coupled_limits.unwrap_or(false), free_axial: false }
+    }
+
+    /// Sets, in every move of `plan`, each option given here (unset ones keep the moves' own).
+    pub fn apply_to(&self, plan: &mut crate::clip::Plan) {
+        for m in plan.keys.iter_mut().flat_map(|k| k.moves.iter_mut()) {
+            if let Some(c) = self.coupling {
+                m.params.ext.coupling = c;
+            }
+            if let Some(c) = self.coupled_limits {
+                m.params.ext.coupled_limits = c;
+            }
+        }
+    }
+}
+
+/// Parses a yes/no answer: `yes`/`on`/`true` or `no`/`off`/`false`, any case (the command line's
+/// `yes|no` and `on|off` and a clip's `"yes"`/`"no"` strings).
 pub fn parse_yes_no(s: &str) -> std::result::Result<bool, String> {
     match s.trim().to_ascii_lowercase().as_str() {
-        "yes" | "true" => Ok(true),
-        "no" | "false" => Ok(false),
-        _ => Err(format!("`{s}` is neither yes nor no")),
+        "yes" | "true" | "on" => Ok(true),
+        "no" | "false" | "off" => Ok(false),
+        _ => Err(format!("`{s}` is neither yes (on) nor no (off)")),
     }
 }
 
@@ -535,7 +688,7 @@ impl<'de> Deserialize<'de> for YesNo {
         impl Visitor<'_> for V {
             type Value = YesNo;
             fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("true, false, \"yes\" or \"no\"")
+                f.write_str("true, false, \"yes\"/\"on\" or \"no\"/\"off\"")
             }
             fn visit_bool<E: serde::de::Error>(self, v: bool) -> std::result::Result<YesNo, E> {
                 Ok(YesNo(v))
@@ -550,7 +703,7 @@ impl<'de> Deserialize<'de> for YesNo {
 
 impl BendSpec {
     /// The JSON keys of a bend's parameters.
-    pub const FIELDS: [&'static str; 6] = ["from", "to", "initiator", "resistor", "resistance", "zero_interp"];
+    pub const FIELDS: [&'static str; 8] = ["from", "to", "initiator", "resistor", "resistance", "zero_interp", "coupling", "coupled_limits"];
 
     /// Reads the value of `key` from `map` into the field of that name; `Ok(false)` when `key` is not one
     /// of [`BendSpec::FIELDS`] (the caller decides what else it may be). A key given twice is an error.
@@ -568,10 +721,15 @@ impl BendSpec {
             "initiator" => set(&mut self.initiator, "initiator", map)?,
             "resistor" => set(&mut self.resistor, "resistor", map)?,
             "resistance" => set(&mut self.resistance, "resistance", map)?,
-            "zero_interp" => {
-                let mut v: Option<YesNo> = self.zero_interp.map(YesNo);
-                set(&mut v, "zero_interp", map)?;
-                self.zero_interp = v.map(|y| y.0);
+            "zero_interp" | "coupling" | "coupled_limits" => {
+                let (slot, name) = match key {
+                    "zero_interp" => (&mut self.zero_interp, "zero_interp"),
+                    "coupling" => (&mut self.ext.coupling, "coupling"),
+                    _ => (&mut self.ext.coupled_limits, "coupled_limits"),
+                };
+                let mut v: Option<YesNo> = slot.map(YesNo);
+                set(&mut v, name, map)?;
+                *slot = v.map(|y| y.0);
             }
             _ => return Ok(false),
         }
@@ -599,6 +757,7 @@ impl BendSpec {
             resistor,
             resistance: self.resistance.unwrap_or(0.0),
             zero_interp: self.zero_interp.unwrap_or(true),
+            ext: self.ext.extensions(),
         };
         if problems.is_empty() {
             problems = params.problems(n).into_iter().map(|p| p.under(prefix)).collect();

@@ -96,7 +96,8 @@ pub struct Move {
 
 impl Move {
     /// The JSON keys of a move: [`BendSpec::FIELDS`], then the goal's.
-    pub const FIELDS: [&'static str; 8] = ["from", "to", "initiator", "resistor", "resistance", "zero_interp", "target", "offset"];
+    pub const FIELDS: [&'static str; 10] =
+        ["from", "to", "initiator", "resistor", "resistance", "zero_interp", "coupling", "coupled_limits", "target", "offset"];
 
     /// Exactly one goal, naming at least one DOF, every value finite; `at` is the move's path.
     fn check_goal(&self, at: &FieldPath, out: &mut Vec<Problem>) {
@@ -660,7 +661,10 @@ fn apply(rig: &Rig, plan: &Plan, key: &PlannedKey, pose: &mut Vec<Angles>, start
             };
             params.target[d] = whole[d] - range[d] + goal;
         }
+        // With coupling, a move naming no axial goal lets the axial sum follow the coupling.
+        params.ext.free_axial = params.ext.coupling && mv.goal[Dof::Axial as usize].is_none();
         let r = bend(rig, pose, &params)?;
+        params.target = r.target;
         for d in Dof::ALL {
             if (r.sum[d] - params.target[d]).abs() > FRAME_TOLERANCE {
                 return Err(Error::at(
@@ -893,7 +897,7 @@ mod tests {
 
     #[test]
     fn move_keys_are_the_bend_parameters_then_the_goal() {
-        assert_eq!(Move::FIELDS[..6], BendSpec::FIELDS);
+        assert_eq!(Move::FIELDS[..8], BendSpec::FIELDS);
         let m: Move = serde_json::from_str(r#"{"from":"T1_T2","zero_interp":"NO","resistance":0.5,"offset":{"axial":3}}"#).unwrap();
         assert_eq!(m.bend.from.as_deref(), Some("T1_T2"));
         assert_eq!(m.bend.zero_interp, Some(false));

@@ -213,6 +213,57 @@ pub struct Joint {
     pub flexion_axis: FlexionAxis,
     /// Where each number comes from.
     pub source: JointSources,
+    /// Axial rotation coupled to lateral bending (used only when a bend asks for coupling).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coupling: Option<Coupling>,
+    /// The axial range shrinking with flexion (used only when a bend asks for posture-dependent limits).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub posture_limits: Option<PostureLimits>,
+}
+
+/// Axial rotation accompanying lateral bending, one joint: `axial − rest.axial = axial_per_lateral ·
+/// (lateral − rest.lateral)` for the coupled part (ARCHITECTURE.md, "Coupling"). In the rig's axes:
+/// positive lateral bends to the right and positive axial turns the front to the left, so a negative
+/// ratio turns the vertebra towards the side it bends to (ipsilateral, as the lower cervical spine does)
+/// and a positive one away from it (contralateral).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Coupling {
+    /// Degrees of coupled axial rotation per degree of lateral bending, in `[-3, 3]`.
+    pub axial_per_lateral: f64,
+    /// Key into [`Rig::sources`].
+    pub source: String,
+}
+
+/// A joint's axial range as a function of its flexion: with the joint flexed the fraction `u` of the way
+/// from rest to its flexion limit, both sides of the axial range (measured from rest) are scaled by
+/// `1 − axial_shrink_at_flexion_limit · u`; extension leaves the range as it is.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PostureLimits {
+    /// Fraction of the axial range lost at the flexion limit, in `[0, 1]`.
+    pub axial_shrink_at_flexion_limit: f64,
+    /// Key into [`Rig::sources`].
+    pub source: String,
+}
+
+impl Joint {
+    /// The axial limits `[min, max]` (degrees) at flexion `flexion` (degrees) under the joint's
+    /// posture-dependent rule; the plain limits when it has none.
+    pub fn axial_limits_at(&self, flexion: f64) -> [f64; 2] {
+        let [lo, hi] = self.limits.axial;
+        let Some(p) = &self.posture_limits else { return [lo, hi] };
+        let (rest, top) = (self.rest.flexion, self.limits.flexion[1]);
+        let u = if top > rest { ((flexion - rest) / (top - rest)).clamp(0.0, 1.0) } else { 0.0 };
+        let k = 1.0 - p.axial_shrink_at_flexion_limit * u;
+        let r = self.rest.axial;
+        [r + k * (lo - r), r + k * (hi - r)]
+    }
+
+    /// The joint's coupling ratio (degrees of axial per degree of lateral), 0 without one.
+    pub fn axial_per_lateral(&self) -> f64 {
+        self.coupling.as_ref().map_or(0.0, |c| c.axial_per_lateral)
+    }
 }
 
 impl Joint {
@@ -680,6 +731,37 @@ impl Rig {
                 Kind::OutOfRange,
                 format!("{} must be a fraction of the body depth in [-0.5, 0.5]", crate::show::short(a.depth)),
             ));
+        }
+        if let Some(c) = &j.coupling
+            && !(c.axial_per_lateral.is_finite() && (-3.0..=3.0).contains(&c.axial_per_lateral))
+        {
+            out.push(Problem::new(
+                at.field("coupling").field("axial_per_lateral"),
+                Kind::OutOfRange,
+                format!("{} must be degrees of axial rotation per degree of lateral bending in [-3, 3]", crate::show::short(c.axial_per_lateral)),
+            ));
+        }
+        if let Some(p) = &j.posture_limits
+            && !(p.axial_shrink_at_flexion_limit.is_finite() && (0.0..=1.0).contains(&p.axial_shrink_at_flexion_limit))
+        {
+            out.push(Problem::new(
+                at.field("posture_limits").field("axial_shrink_at_flexion_limit"),
+                Kind::OutOfRange,
+                format!(
+                    "{} must be a fraction in [0, 1] (0 = no change, 1 = no axial range at the flexion limit)",
+                    crate::show::short(p.axial_shrink_at_flexion_limit)
+                ),
+            ));
+        }
+        let extra = [("coupling", j.coupling.as_ref().map(|c| &c.source)), ("posture_limits", j.posture_limits.as_ref().map(|p| &p.source))];
+        for (f, key) in extra.into_iter().filter_map(|(f, k)| k.map(|k| (f, k))) {
+            if !self.sources.contains_key(key) {
+                out.push(Problem::new(
+                    at.field(f).field("source"),
+                    Kind::Unknown,
+                    format!("refers to `{key}`, which is not a key of `sources`; add the reference there"),
+                ));
+            }
         }
         for (f, key) in
             [("limits", &j.source.limits), ("rest", &j.source.rest), ("disk_height", &j.source.disk_height), ("flexion_axis", &j.source.flexion_axis)]

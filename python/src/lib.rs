@@ -150,6 +150,7 @@ struct BendOptions<'a, 'py> {
     resistor: Option<&'a Bound<'py, PyAny>>,
     resistance: Option<f64>,
     zero_interp: bool,
+    ext: spinerig::bend::ExtensionSpec,
 }
 
 impl BendOptions<'_, '_> {
@@ -162,6 +163,7 @@ impl BendOptions<'_, '_> {
             resistor: joint_arg(self.resistor, "resistor")?,
             resistance: self.resistance,
             zero_interp: Some(self.zero_interp),
+            ext: self.ext,
         };
         let params = spec.resolve(rig, target, Source::Arguments, &FieldPath::root()).map_err(err)?;
         solve(rig, &current, &params).map_err(err)
@@ -171,7 +173,7 @@ impl BendOptions<'_, '_> {
 /// Bends the spine of `rig` towards `target` (the sums of the joint angles, degrees) and returns the
 /// mapping `spinerig bend --json` prints: target, sum, reached, joints.
 #[pyfunction]
-#[pyo3(signature = (target, rig = None, *, current = None, from_ = None, to = None, initiator = None, resistor = None, resistance = None, zero_interp = true))]
+#[pyo3(signature = (target, rig = None, *, current = None, from_ = None, to = None, initiator = None, resistor = None, resistance = None, zero_interp = true, coupling = false, coupled_limits = false))]
 #[allow(clippy::too_many_arguments)]
 fn bend<'py>(
     py: Python<'py>,
@@ -184,10 +186,13 @@ fn bend<'py>(
     resistor: Option<&Bound<'py, PyAny>>,
     resistance: Option<f64>,
     zero_interp: bool,
+    coupling: bool,
+    coupled_limits: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     let rig = rig_or_default(rig)?;
     let target = angles_arg(target, "target")?;
-    let opts = BendOptions { current, from: from_, to, initiator, resistor, resistance, zero_interp };
+    let ext = spinerig::bend::ExtensionSpec { coupling: Some(coupling), coupled_limits: Some(coupled_limits) };
+    let opts = BendOptions { current, from: from_, to, initiator, resistor, resistance, zero_interp, ext };
     let result = opts.solve(&rig, target)?;
     let doc = serde_json::to_value(PoseDoc::from_bend(&rig, &result)).map_err(|e| invalid("bend", e))?;
     to_py(py, &doc)
@@ -327,7 +332,7 @@ fn pose<'py>(
     let rig = rig_or_default(rig)?;
     let angles = match target.filter(|t| !t.is_none()) {
         Some(t) => {
-            let opts = BendOptions { current, from: from_, to, initiator, resistor, resistance, zero_interp };
+            let opts = BendOptions { current, from: from_, to, initiator, resistor, resistance, zero_interp, ext: Default::default() };
             opts.solve(&rig, angles_arg(t, "target")?)?.joints
         }
         None => current_arg(current, &rig)?,

@@ -27,6 +27,8 @@ pub struct BakeCli {
     pub rig: RigArg,
     #[command(flatten)]
     pub body: BodyArgs,
+    #[command(flatten)]
+    pub ext: spinerig::bend::ExtensionSpec,
     /// How the torso slices are skinned.
     #[arg(long, value_enum, value_name = "slices|smooth", default_value = "smooth")]
     pub skin: SkinArg,
@@ -93,7 +95,8 @@ pub fn run(c: BakeCli) -> Result<()> {
     for spec in &c.clips {
         let clip = Clip::resolve(spec)?;
         let file = clip::source_label(spec);
-        let plan = clip.plan(&rig, &file)?;
+        let mut plan = clip.plan(&rig, &file)?;
+        c.ext.apply_to(&mut plan);
         let fps = c.timing.fps.unwrap_or_else(|| clip.default_fps());
         sizes.push(clip::check_run(&plan, fps, len, &TIMING_ORIGIN)?);
         plans.push((plan, fps));

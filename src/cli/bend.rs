@@ -9,7 +9,8 @@ use super::common::{SolveArgs, parse_target};
 
 #[derive(Args, Debug)]
 pub struct BendCli {
-    /// Target sums "F,A,L" in degrees (flexion, axial, lateral), e.g. --target -52,58,-7.
+    /// Target sums "F,A,L" in degrees (flexion, axial, lateral), e.g. --target -52,58,-7; with
+    /// --coupling on the axial value may be `free` (the axial sum follows the coupling).
     #[arg(long, value_name = "F,A,L", allow_hyphen_values = true, value_parser = parse_target)]
     target: Angles,
     #[command(flatten)]

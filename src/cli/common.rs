@@ -64,7 +64,9 @@ pub struct SolveArgs {
     pub bend: BendSpec,
 }
 
-/// Parses `--target F,A,L` (degrees; a negative first value is a value, not a flag).
+/// Parses `--target F,A,L` (degrees; a negative first value is a value, not a flag). The axial value may
+/// be `free` (with `--coupling on`: the axial sum follows the coupling); it is then NaN here and
+/// [`SolveArgs::solve_on`] turns it into a free axial sum.
 pub fn parse_target(s: &str) -> Result<Angles, String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() != 3 {
@@ -72,6 +74,10 @@ pub fn parse_target(s: &str) -> Result<Angles, String> {
     }
     let mut v = [0.0; 3];
     for (k, p) in parts.iter().enumerate() {
+        if k == 1 && p.eq_ignore_ascii_case("free") {
+            v[k] = f64::NAN;
+            continue;
+        }
         let x: f64 = p.parse().map_err(|_| format!("`{p}` is not a number; give three degrees F,A,L such as -52,58,-7"))?;
         if !x.is_finite() {
             return Err(format!("`{p}` is not a finite number of degrees"));
@@ -101,7 +107,13 @@ impl SolveArgs {
     /// Bends an already loaded (and possibly re-sized) rig to `target`.
     pub fn solve_on(&self, rig: Rig, target: Angles) -> Result<(Rig, BendResult)> {
         let current = self.current(&rig)?;
-        let params = self.bend.resolve(&rig, target, Source::Arguments, &FieldPath::root())?;
+        let free = target.axial.is_nan();
+        let fixed = if free { Angles { axial: 0.0, ..target } } else { target };
+        let mut params = self.bend.resolve(&rig, fixed, Source::Arguments, &FieldPath::root())?;
+        if free {
+            params.ext.free_axial = true;
+            params.validate(rig.len(), Source::Arguments)?;
+        }
         let result = bend(&rig, &current, &params)?;
         Ok((rig, result))
     }

@@ -21,6 +21,8 @@ pub struct TraceCli {
     pub rig: RigArg,
     #[command(flatten)]
     pub timing: TimingArgs,
+    #[command(flatten)]
+    pub extensions: spinerig::bend::ExtensionSpec,
     /// A site to trace: `head`, `sacrum` or a joint name or index; may be repeated (default: head).
     #[arg(long = "site", value_name = "head|J")]
     pub sites: Vec<String>,
@@ -39,7 +41,8 @@ pub fn run(c: TraceCli) -> Result<()> {
     let rig = c.rig.load()?;
     let clip = Clip::resolve(&c.clip)?;
     let file = clip::source_label(&c.clip);
-    let plan = clip.plan(&rig, &file)?;
+    let mut plan = clip.plan(&rig, &file)?;
+    c.extensions.apply_to(&mut plan);
     let fps = c.timing.fps.unwrap_or_else(|| clip.default_fps());
     clip::check_run(&plan, fps, c.timing.length(), &TIMING_ORIGIN)?;
     let skel = Skeleton::from_rig(&rig);

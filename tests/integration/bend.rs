@@ -97,7 +97,7 @@ fn case() -> impl Strategy<Value = Case> {
                 let (lo, hi) = reach(&rig, &current, a, b, d);
                 target[d] = (lo + hi) / 2.0 + t[d as usize] * (hi - lo) / 2.0;
             }
-            let params = BendParams { target, from, to, initiator: Some(k), resistor, resistance, zero_interp };
+            let params = BendParams { target, from, to, initiator: Some(k), resistor, resistance, zero_interp, ext: Default::default() };
             Case { rig, current, params }
         })
 }

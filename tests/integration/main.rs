@@ -2,6 +2,7 @@
 
 mod batch;
 mod bend;
+mod beyond;
 mod body;
 mod clip;
 mod common;

@@ -55,7 +55,7 @@ proptest! {
         let (a, b) = (from.min(to), from.max(to));
         let k = a + k.index(b - a + 1);
         let resistor = rho.map(|r| a + r.index(b - a + 1)).filter(|&r| r != k);
-        let p = BendParams { target: Angles::from_array(t), from, to, initiator: Some(k), resistor, resistance, zero_interp: zero };
+        let p = BendParams { target: Angles::from_array(t), from, to, initiator: Some(k), resistor, resistance, zero_interp: zero, ext: Default::default() };
         let r = bend(&rig, &current, &p).unwrap();
         for d in Dof::ALL {
             prop_assert_eq!(r.reached.get(d), (r.sum[d] - r.target[d]).abs() <= spinerig::bend::SUM_TOLERANCE);
