@@ -97,6 +97,20 @@ echo "== test characters (MakeHuman CC0, scripts/make_characters.py)"
 chars="$out/characters"
 "$SPINERIG_PYTHON" scripts/make_characters.py "$chars" 2>&1 | grep -E '^wrote|Error|error' || { echo "== FAILED: make_characters.py"; exit 1; }
 node scripts/validate_gltf.mjs "$chars"/*.glb
+# bind: the vertebral chain put into each test character (and into the VRM-named preset skeleton), then
+# the clips played --onto it; validated here, checked in Blender against the original below.
+bound="$out/bound"
+mkdir -p "$bound"
+"$bin" bake breathing --skeleton vrm --quiet -o "$bound/vrm_skeleton.glb"
+bind_checks=()
+for c in "$chars/makehuman_mixamo.glb" "$chars/makehuman_game_engine.glb" "$bound/vrm_skeleton.glb"; do
+  stem="$(basename "$c" .glb)"
+  "$bin" bind "$c" --quiet -o "$bound/${stem}_bound.glb"
+  "$bin" bake breathing roll circle --onto "$bound/${stem}_bound.glb" --quiet -o "$bound/${stem}_played.glb"
+  bind_checks+=("$c" "$bound/${stem}_bound.glb" "$bound/${stem}_played.glb")
+done
+echo "== bound characters: glTF-Validator"
+node scripts/validate_gltf.mjs "$bound"/*_bound.glb "$bound"/*_played.glb
 
 shopt -s nullglob
 gltfs=("$out"/*.glb "$out"/*.gltf)
@@ -149,6 +163,9 @@ done
 echo "== retargeted clips: glTF-Validator and Blender (scripts/check_retarget.py; log in $out/check_retarget.log)"
 node scripts/validate_gltf.mjs "$rt"/*.glb
 run_check "$out/check_retarget.log" scripts/check_retarget.py "${rt_checks[@]}"
+echo "== bound characters in Blender: one armature, weights kept, sums at every key (scripts/check_bind.py; log in $out/check_bind.log)"
+run_check "$out/check_bind.log" scripts/check_bind.py "${bind_checks[@]}"
+grep -E '^MEASURED' "$out/check_bind.log" || true
 # Names with control characters, quotes and backslashes (tests/names/): usd-core reads them back exactly,
 # the stage passes every check_usd.py check, the .gltf passes the validator.
 mkdir -p "$out/names"

@@ -92,6 +92,7 @@ fn smoothstep(u: f64) -> f64 {
 }
 
 /// The seams of a placed chain: one plane per joint node (through the node, normal along the chain).
+#[derive(Clone, Debug)]
 struct Seams {
     centres: Vec<DVec3>,
     normals: Vec<DVec3>,
@@ -162,9 +163,76 @@ impl Seams {
 }
 
 /// Binds `character` to `rig`'s vertebral chain, replacing the bones `spine` (indices into
-/// `character.bones`, bottom to top) with it. Errors (one sentence naming the field) when the mesh's
-/// arrays disagree, an index is out of range, `spine` is empty or a bone name collides with the chain.
+/// `character.bones`, bottom to top) with it: [`place`], then [`Placement::skin`]. Errors
+/// (one sentence naming the field) when the mesh's arrays disagree, an index is out of range, `spine`
+/// is empty or a bone name collides with the chain.
 pub fn bind(character: &Character, spine: &[usize], rig: &Rig, opts: &BindOptions) -> Result<Bound> {
+    let placed = place(character, spine, rig, opts)?;
+    let mesh = placed.skin(&character.mesh);
+    Ok(Bound { skeleton: placed.skeleton, mesh, bone_nodes: placed.bone_nodes })
+}
+
+/// The chain placed in a character by [`place`]: the skeleton and the seams that split spine weights.
+#[derive(Clone, Debug)]
+pub struct Placement {
+    /// As [`Bound::skeleton`]: the chain placed in the mesh, then every non-spine bone.
+    pub skeleton: Skeleton,
+    /// As [`Bound::bone_nodes`].
+    pub bone_nodes: Vec<Option<usize>>,
+    /// Per vertex of the character's mesh, the fraction of its weight on the spine bones (0..=1).
+    pub spine_weight: Vec<f64>,
+    seams: Seams,
+}
+
+impl Placement {
+    /// The chain nodes (`0` = `sacrum`, `1..=n` the joints bottom to top) sharing a bind-space point
+    /// `p` (metres), with weights summing to 1: the slice holding it, blended with its neighbour near a
+    /// seam in smooth mode.
+    pub fn split(&self, p: DVec3, out: &mut Vec<(usize, f64)>) {
+        self.seams.weights(p, out);
+    }
+
+    /// The chain node whose slice holds `p` rigidly (what a bone hanging from the spine at `p` is
+    /// re-parented onto).
+    pub fn slice(&self, p: DVec3) -> usize {
+        self.seams.slice(p)
+    }
+
+    /// The character's mesh (the one placed) with its weights on [`Placement::skeleton`]'s nodes: each
+    /// vertex's spine share split over the chain's slices, its other weights on their bones' nodes, the
+    /// four largest kept and renormalized.
+    pub fn skin(&self, mesh: &SkinnedMesh) -> SkinnedMesh {
+        let mut out = mesh.clone();
+        let mut split = Vec::new();
+        for i in 0..mesh.positions.len() {
+            let mut inf: Vec<(usize, f64)> = Vec::with_capacity(8);
+            let (j, w) = (mesh.joints[i], mesh.weights[i]);
+            let total = f64::from(w.iter().sum::<f32>().max(1e-12));
+            for k in 0..4 {
+                if let Some(node) = self.bone_nodes[j[k] as usize].filter(|_| w[k] > 0.0) {
+                    add(&mut inf, node, f64::from(w[k]) / total);
+                }
+            }
+            if self.spine_weight[i] > 0.0 {
+                self.split(mesh.positions[i].as_dvec3(), &mut split);
+                for &(node, ws) in &split {
+                    add(&mut inf, node, self.spine_weight[i] * ws);
+                }
+            }
+            let (jj, ww) = quantize(&mut inf);
+            out.joints[i] = jj;
+            out.weights[i] = ww;
+        }
+        out
+    }
+}
+
+/// Places `rig`'s vertebral chain in `character` in place of the bones `spine` (bottom to top): root
+/// at the lowest spine bone (or `opts.sacrum_height`), tilted and moved in depth so the vertebral
+/// bodies sit `opts.back_depth` in front of the back skin; every other bone becomes a node after
+/// `head` with its world rest transform, re-parented onto the slice at its level when its parent was
+/// a spine bone. Errors as [`bind`].
+pub fn place(character: &Character, spine: &[usize], rig: &Rig, opts: &BindOptions) -> Result<Placement> {
     let mesh = &character.mesh;
     let bones = &character.bones;
     let v = mesh.positions.len();
@@ -269,30 +337,7 @@ pub fn bind(character: &Character, spine: &[usize], rig: &Rig, opts: &BindOption
         bone_nodes[i] = Some(skel.names.len() - 1);
     }
 
-    // Weights: the spine share split over the chain's slices, the rest on the bones' new nodes.
-    let mut out = mesh.clone();
-    let mut split = Vec::new();
-    #[allow(clippy::needless_range_loop)]
-    for i in 0..v {
-        let mut inf: Vec<(usize, f64)> = Vec::with_capacity(8);
-        let (j, w) = (mesh.joints[i], mesh.weights[i]);
-        let total = f64::from(w.iter().sum::<f32>().max(1e-12));
-        for k in 0..4 {
-            if let Some(node) = bone_nodes[j[k] as usize].filter(|_| w[k] > 0.0) {
-                add(&mut inf, node, f64::from(w[k]) / total);
-            }
-        }
-        if spine_weight[i] > 0.0 {
-            seams.weights(mesh.positions[i].as_dvec3(), &mut split);
-            for &(node, ws) in &split {
-                add(&mut inf, node, spine_weight[i] * ws);
-            }
-        }
-        let (jj, ww) = quantize(&mut inf);
-        out.joints[i] = jj;
-        out.weights[i] = ww;
-    }
-    Ok(Bound { skeleton: skel, mesh: out, bone_nodes })
+    Ok(Placement { skeleton: skel, bone_nodes, spine_weight, seams })
 }
 
 fn add(inf: &mut Vec<(usize, f64)>, node: usize, w: f64) {

@@ -327,7 +327,8 @@ impl GltfFile {
         self.sync_buffer();
     }
 
-    fn sync_buffer(&mut self) {
+    /// Sets buffer 0's `byteLength` to the binary data held (padded to 4 bytes).
+    pub(crate) fn sync_buffer(&mut self) {
         pad4(&mut self.bin);
         let len = self.bin.len();
         let buffers = array(&mut self.json, "buffers");
@@ -578,7 +579,7 @@ fn array<'a>(json: &'a mut Value, key: &str) -> &'a mut Vec<Value> {
 }
 
 /// Appends `bytes` to buffer 0 (4-byte aligned) as a new buffer view; returns its index.
-fn push_view(json: &mut Value, bin: &mut Vec<u8>, bytes: &[u8], target: Option<u32>) -> usize {
+pub(crate) fn push_view(json: &mut Value, bin: &mut Vec<u8>, bytes: &[u8], target: Option<u32>) -> usize {
     pad4(bin);
     let off = bin.len();
     bin.extend_from_slice(bytes);
@@ -592,7 +593,7 @@ fn push_view(json: &mut Value, bin: &mut Vec<u8>, bytes: &[u8], target: Option<u
 }
 
 /// Appends an accessor over a whole buffer view; returns its index.
-fn push_accessor(json: &mut Value, view: usize, component: u32, count: usize, kind: &str, bounds: Option<(Vec<f64>, Vec<f64>)>) -> usize {
+pub(crate) fn push_accessor(json: &mut Value, view: usize, component: u32, count: usize, kind: &str, bounds: Option<(Vec<f64>, Vec<f64>)>) -> usize {
     let mut a = json!({"bufferView": view, "componentType": component, "count": count, "type": kind});
     if let Some((lo, hi)) = bounds {
         a["min"] = json!(lo.iter().map(|&x| x as f32).collect::<Vec<_>>());

@@ -12,6 +12,7 @@ pub mod asset;
 pub mod batch;
 pub mod bend;
 pub mod bind;
+pub mod bind_gltf;
 pub mod body;
 pub mod character;
 pub mod clip;

@@ -3,6 +3,7 @@
 mod bake;
 mod batch;
 mod bend;
+mod bind;
 mod body;
 mod common;
 mod pose;
@@ -36,6 +37,8 @@ enum Command {
     Trace(trace::TraceCli),
     /// Generate many assets from a manifest, in parallel.
     Batch(batch::BatchCli),
+    /// Put the vertebral chain into a skinned humanoid character (.glb) in place of its spine bones.
+    Bind(bind::BindCli),
     /// Print the built body's measurements beside the rig's targets (ANSUR II landmarks).
     Body(body::BodyCli),
 }
@@ -50,6 +53,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Trace(c) => trace::run(c),
         Command::Batch(c) => batch::run(c),
         Command::Body(c) => body::run(c),
+        Command::Bind(c) => bind::run(c),
     };
     done.map_err(common::word_flags)
 }

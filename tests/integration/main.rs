@@ -3,6 +3,7 @@
 mod batch;
 mod bend;
 mod beyond;
+mod bindfile;
 mod body;
 mod clip;
 mod common;

@@ -1,0 +1,238 @@
+"""Checks characters bound with `spinerig bind` in Blender, against the file they were bound from.
+
+Usage: $SPINERIG_PYTHON scripts/check_bind.py ORIGINAL.glb BOUND.glb PLAYED.glb [ORIGINAL BOUND PLAYED ...]
+
+BOUND.glb is `spinerig bind ORIGINAL.glb -o BOUND.glb`; PLAYED.glb is `spinerig bake CLIP... --onto
+BOUND.glb -o PLAYED.glb`. Blender imports each (bone_heuristic='BLENDER'):
+- BOUND: one armature holding `sacrum`, the rig's joints and every bone of ORIGINAL but the replaced ones
+  (scenes[].extras.spinerig_bind.replaced; a bone named like a chain node comes back as NAME_bone); per
+  skinned mesh and vertex, every weight on a bone that stays equals ORIGINAL's (≤ 1e-6), and the weights
+  on the chain sum to what the replaced bones had (≤ 1e-5);
+- PLAYED: one armature; per clip one action whose vertebral joint rotations sum to
+  extras.spinerig.targets at every key (≤ 0.01°).
+Measured and printed (`MEASURED` lines, not yet passed or failed: the corrective shapes fitted to a whole
+character do not yet keep it within these targets): the torso's volume (the triangles weighted at least
+half to the chain, closed by a cone from the T9_T10 joint; target ±2 % of the bind pose at every key),
+the whole body's volume, and new folds (adjacent triangles turning by more than 120° where they did not
+in the bind pose; target none).
+Prints PASS/FAIL/MEASURED lines and `N passed, M failed`.
+"""
+import json
+import math
+import os
+import sys
+
+import numpy as np
+import bpy
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from check_blender import (gltf_locals, key_frames, orthonormal, positions, read_gltf, reset, rest_frames,  # noqa: E402
+                           set_frame, skinned_meshes, sums_over_keys, use_action, TOL_SUM)
+from check_blender import mesh_topology  # noqa: E402
+from checklib import check, finish, quat_to_mat, volume  # noqa: E402
+
+TOL_WEIGHT = 1e-6
+TOL_TORSO_VOLUME = 0.02
+FOLD_DEGREES = 120.0
+
+
+def node_worlds(doc):
+    """glTF world rest matrices (4×4, column vectors) of every node, from their TRS or matrix."""
+    nodes = doc["nodes"]
+    parent = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
+    local = []
+    for n in nodes:
+        if "matrix" in n:
+            local.append(np.array(n["matrix"]).reshape(4, 4).T)
+            continue
+        t = n.get("translation", [0, 0, 0])
+        x, y, z, w = n.get("rotation", [0, 0, 0, 1])
+        s = n.get("scale", [1, 1, 1])
+        m = np.eye(4)
+        m[:3, :3] = quat_to_mat(w, x, y, z) @ np.diag(s)
+        m[:3, 3] = t
+        local.append(m)
+    out = {}
+
+    def world(i):
+        if i not in out:
+            out[i] = (world(parent[i]) @ local[i]) if i in parent else local[i]
+        return out[i]
+    return [world(i) for i in range(len(nodes))], parent
+
+
+def import_file(path):
+    reset(30)
+    res = bpy.ops.import_scene.gltf(filepath=os.path.abspath(path), bone_heuristic="BLENDER", disable_bone_shape=True)
+    arms = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    return res, arms
+
+
+def vertex_weights(arm):
+    """{mesh object name: [ {group name: weight} per vertex ]} of the meshes skinned to `arm`."""
+    out = {}
+    for ob in skinned_meshes(arm):
+        names = {g.index: g.name for g in ob.vertex_groups}
+        out[ob.name] = [{names[g.group]: g.weight for g in v.groups if g.weight > 0.0} for v in ob.data.vertices]
+    return out
+
+
+def check_bound(original, bound):
+    tag = os.path.basename(bound)
+    doc, _ = read_gltf(bound)
+    info = doc["scenes"][doc.get("scene", 0)].get("extras", {}).get("spinerig_bind", {})
+    replaced = set(info.get("replaced", []))
+    check(bool(replaced), f"{tag}: records the replaced bones", str(info))
+    res, arms = import_file(original)
+    if not check(res == {"FINISHED"} and len(arms) == 1, f"{tag}: Blender imports the original with one armature", f"{res}, {len(arms)}"):
+        return
+    before = vertex_weights(arms[0])
+    old_bones = set(arms[0].data.bones.keys())
+    res, arms = import_file(bound)
+    if not check(res == {"FINISHED"} and len(arms) == 1, f"{tag}: Blender imports the bound character with one armature",
+                 f"{res}, {len(arms)} armatures"):
+        return
+    arm = arms[0]
+    bones = set(arm.data.bones.keys())
+    chain = {doc["nodes"][i]["name"] for i, n in enumerate(doc["nodes"]) if "limits" in n.get("extras", {})} | {"sacrum"}
+    rename = {b: (b + "_bone" if b + "_bone" in bones and b not in bones else b) for b in old_bones}
+    kept = {rename[b] for b in old_bones - replaced}
+    check(chain <= bones and kept <= bones and not (replaced - {rename.get(r, r) for r in replaced}) & bones,
+          f"{tag}: the armature holds sacrum, the {len(chain) - 1} joints and the {len(kept)} bones that stay, not the replaced ones",
+          f"missing {sorted((chain | kept) - bones)[:5]}, replaced still there {sorted(replaced & bones)}")
+    after = vertex_weights(arm)
+    worst_kept, worst_share, changed, total = 0.0, 0.0, 0, 0
+    for name, verts in before.items():
+        if not check(name in after and len(after[name]) == len(verts), f"{tag}: mesh `{name}` keeps its {len(verts)} vertices"):
+            continue
+        for va, vb in zip(verts, after[name]):
+            total += 1
+            share_a = sum(w for g, w in va.items() if g in replaced)
+            share_b = sum(w for g, w in vb.items() if g in chain)
+            changed += share_a > 0
+            worst_share = max(worst_share, abs(share_a - share_b))
+            for g, w in va.items():
+                if g not in replaced:
+                    worst_kept = max(worst_kept, abs(vb.get(rename.get(g, g), 0.0) - w))
+    check(worst_kept <= TOL_WEIGHT, f"{tag}: every weight on a bone that stays is unchanged at {total} vertices (≤ {TOL_WEIGHT})",
+          f"worst {worst_kept:.1e}")
+    check(worst_share <= 1e-5, f"{tag}: the chain's weights sum to the replaced bones' at the {changed} vertices that had any (≤ 1e-5)",
+          f"worst {worst_share:.1e}")
+
+
+def edge_pairs(tri):
+    """Index pairs of triangles sharing an edge."""
+    first = {}
+    pairs = []
+    for t, (a, b, c) in enumerate(tri):
+        for e in ((a, b), (b, c), (c, a)):
+            k = (min(e), max(e))
+            if k in first:
+                pairs.append((first[k], t))
+            else:
+                first[k] = t
+    return np.array(pairs, dtype=np.int64)
+
+
+def folded(co, tri, pairs):
+    n = np.cross(co[tri[:, 1]] - co[tri[:, 0]], co[tri[:, 2]] - co[tri[:, 0]])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-20)
+    cos = np.sum(n[pairs[:, 0]] * n[pairs[:, 1]], axis=1)
+    return cos < math.cos(math.radians(FOLD_DEGREES))
+
+
+def torso_volume(co, tri, origin):
+    a, b, c = co[tri[:, 0]] - origin, co[tri[:, 1]] - origin, co[tri[:, 2]] - origin
+    return float(np.sum(np.einsum("ij,ij->i", a, np.cross(b, c)))) / 6.0
+
+
+def check_played(played):
+    tag = os.path.basename(played)
+    doc, _ = read_gltf(played)
+    worlds, parent = node_worlds(doc)
+    nodes = doc["nodes"]
+    joints = [i for i, n in enumerate(nodes) if "limits" in n.get("extras", {})]
+    sacrum = next(i for i, n in enumerate(nodes) if n.get("name") == "sacrum")
+    chain = [sacrum] + joints
+    names = [nodes[i]["name"] for i in chain]
+    parents = {nodes[i]["name"]: (nodes[parent[i]]["name"] if parent.get(i) in chain else None) for i in chain}
+    rest_w = {nodes[i]["name"]: orthonormal(worlds[i]) for i in chain}
+    anims = [a for a in doc.get("animations", []) if "spinerig" in a.get("extras", {})]
+    reset(anims[0]["extras"]["spinerig"]["fps"] if anims else 30)
+    res = bpy.ops.import_scene.gltf(filepath=os.path.abspath(played), bone_heuristic="BLENDER", disable_bone_shape=True)
+    arms = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    if not check(res == {"FINISHED"} and len(arms) == 1, f"{tag}: Blender imports the played character with one armature", f"{len(arms)}"):
+        return
+    arm = arms[0]
+    rest_f = rest_frames(arm, names)
+    meshes = skinned_meshes(arm)
+    if not check(len(meshes) >= 1, f"{tag}: a mesh is skinned to the armature"):
+        return
+    body = max(meshes, key=lambda o: len(o.data.vertices))
+    me = body.data
+    me.calc_loop_triangles()
+    tri = np.empty(len(me.loop_triangles) * 3, dtype=np.int64)
+    me.loop_triangles.foreach_get("vertices", tri)
+    tri = tri.reshape(-1, 3)
+    chain_set = set(names)
+    gname = {g.index: g.name for g in body.vertex_groups}
+    share = np.array([sum(g.weight for g in v.groups if gname[g.group] in chain_set) for v in me.vertices])
+    torso = tri[np.all(share[tri] >= 0.5, axis=1)]
+    pairs = edge_pairs(tri)
+    mw = np.array(arm.matrix_world)
+
+    def origin():
+        return (mw @ np.append(np.array(arm.pose.bones["T9_T10"].head), 1.0))[:3]
+
+    arm.data.pose_position = "REST"
+    lock = body.show_only_shape_key
+    body.show_only_shape_key = True
+    bpy.context.view_layer.update()
+    co0 = positions(body)
+    v0 = torso_volume(co0, torso, origin())
+    topo = mesh_topology(body)
+    b0 = volume(co0, topo[0], topo[1])
+    fold0 = folded(co0, tri, pairs)
+    arm.data.pose_position = "POSE"
+    body.show_only_shape_key = lock
+    bpy.context.view_layer.update()
+    check(v0 > 0, f"{tag}: the torso ({len(torso)} of {len(tri)} triangles) has a positive volume", f"{v0 * 1000:.2f} L")
+    actions = {a.name: a for a in bpy.data.actions}
+    for a in anims:
+        name = a["name"]
+        act = actions.get(name) or next((x for n, x in actions.items() if n.startswith(name)), None)
+        if not check(act is not None, f"{tag}: action for `{name}`"):
+            continue
+        targets = [np.array(t) for t in a["extras"]["spinerig"]["targets"]]
+        frames = key_frames(act)
+        if not check(len(frames) == len(targets), f"{tag}: `{name}` has one key per target ({len(targets)})", f"{len(frames)}"):
+            continue
+        use_action(arm, act)
+        sums_over_keys(tag, f"`{name}`", arm, names, parents, rest_w, rest_f, frames, targets)
+        worst, new_folds, at, whole = 0.0, 0, None, 0.0
+        for fr in frames:
+            set_frame(fr)
+            co = positions(body)
+            wb = volume(co, topo[0], topo[1]) / b0 - 1.0
+            whole = wb if abs(wb) > abs(whole) else whole
+            e = torso_volume(co, torso, origin()) / v0 - 1.0
+            if abs(e) >= abs(worst):
+                worst, at = e, fr
+            new_folds = max(new_folds, int(np.sum(folded(co, tri, pairs) & ~fold0)))
+        met = "within" if abs(worst) <= TOL_TORSO_VOLUME else "NOT within"
+        print(f"MEASURED {tag}: `{name}`: torso volume {met} ±{TOL_TORSO_VOLUME * 100:.0f} % of the bind pose at {len(frames)} keys: "
+              f"worst {worst * 100:+.2f} % at frame {at}; whole body worst {whole * 100:+.2f} % of {b0 * 1000:.1f} L; "
+              f"new folds (> {FOLD_DEGREES:.0f}°) at the worst key: {new_folds}")
+
+
+def main(argv):
+    if len(argv) == 0 or len(argv) % 3:
+        sys.exit(__doc__)
+    for i in range(0, len(argv), 3):
+        check_bound(argv[i], argv[i + 1])
+        check_played(argv[i + 2])
+    finish()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

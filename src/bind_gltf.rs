@@ -1,0 +1,886 @@
+//! Binding a user's glTF character to the vertebral chain (`spinerig bind`): its skinned meshes and
+//! node tree are read, its spine chain found ([`GltfFile::find_spine`]), the rig's chain placed in the
+//! mesh by [`bind::place`] (the placement and slice split the built-in body uses), and the file given
+//! back with the chain in place of the spine bones; everything else is kept (see ARCHITECTURE.md,
+//! "Binding a character file").
+
+use std::collections::{BTreeMap, HashMap, HashSet};
+
+use glam::{DAffine3, DMat3, DMat4, DQuat, DVec3, Vec3};
+use serde_json::{Value, json};
+
+use crate::bind::{self, BindOptions, Bone, Character};
+use crate::character::{GltfFile, push_accessor, push_view};
+use crate::error::{Error, Result};
+use crate::pose::Skeleton;
+use crate::rig::Rig;
+use crate::torso::{SkinMode, TorsoMesh};
+
+const FLOAT: u64 = 5126;
+const UNSIGNED_BYTE: u64 = 5121;
+const UNSIGNED_SHORT: u64 = 5123;
+
+/// What [`bind_file`] did, for the report the CLI prints.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BindReport {
+    /// The bones replaced by the chain (the hips and the spine bones), bottom to top.
+    pub replaced: Vec<String>,
+    /// The bones re-parented onto the chain: (bone, chain node).
+    pub reparented: Vec<(String, String)>,
+    /// Bones renamed because their names are vertebral chain names: (old, new).
+    pub renamed: Vec<(String, String)>,
+    /// Scale of the rig's chain to the character: its neck's height above its feet over the rig's top
+    /// joint's (a torso without legs: its hips-to-neck length over the rig's sacrum-to-top-joint).
+    pub scale: f64,
+    /// Whether the character faces −Z (the chain was turned round to face it).
+    pub faces_back: bool,
+    /// Vertices whose weights changed (those with a share on the replaced bones) / all skinned vertices.
+    pub vertices: (usize, usize),
+    /// Corrective morph targets added (two per rig joint, or none).
+    pub correctives: usize,
+    /// Animation channels dropped because they drove a replaced bone.
+    pub dropped_channels: usize,
+}
+
+/// How [`bind_file`] binds.
+#[derive(Clone, Debug, Default)]
+pub struct FileBindOptions {
+    /// The chain from the hips to the neck by bone name (or just the hips and the neck); `None` finds it.
+    pub spine: Option<Vec<String>>,
+    /// Add the corrective morphs (`flex_<J>` / `ext_<J>`) fitted to the character's mesh.
+    pub correctives: bool,
+}
+
+fn bad(file: &str, field: impl Into<String>, problem: impl Into<String>) -> Error {
+    Error::invalid(file, field, problem)
+}
+
+/// `rig` with every length of the chain (vertebrae, disks, the back depth, the sacrum and head
+/// heights, the stature) multiplied by `s`; angles unchanged.
+pub fn scaled_chain(rig: &Rig, s: f64) -> Rig {
+    let mut r = rig.clone();
+    for v in &mut r.vertebrae {
+        v.size = v.size.map(|x| x * s);
+    }
+    for j in &mut r.joints {
+        j.disk_height *= s;
+    }
+    let a = &mut r.anthropometry;
+    a.stature *= s;
+    a.sacrum_height *= s;
+    a.head_height *= s;
+    a.back_depth *= s;
+    r
+}
+
+/// One skinned primitive as read: where its attributes are, its vertices at rest in world space.
+struct Prim {
+    mesh: usize,
+    prim: usize,
+    skin: usize,
+    /// Per set `k`: the JOINTS_k and WEIGHTS_k accessor indices.
+    sets: Vec<(usize, usize)>,
+    /// Per vertex, per set, 4 (skin slot, weight) pairs as read.
+    joints: Vec<Vec<[u16; 4]>>,
+    weights: Vec<Vec<[f32; 4]>>,
+    world: Vec<DVec3>,
+    normals: Vec<DVec3>,
+    indices: Vec<u32>,
+    /// Bind space (POSITION) to world at rest, for offsets.
+    to_world: DMat3,
+}
+
+/// The accessor's raw layout in buffer 0: (offset of element 0, stride, component type, normalized).
+fn layout(json: &Value, acc: usize, src: &str) -> Result<(usize, usize, u64, bool)> {
+    let a = &json["accessors"][acc];
+    if a.get("sparse").is_some() {
+        return Err(bad(src, format!("accessors[{acc}]"), "is a sparse skin attribute, which bind cannot rewrite; export the skin weights densely"));
+    }
+    let view = a["bufferView"].as_u64().ok_or_else(|| bad(src, format!("accessors[{acc}].bufferView"), "is missing on a skin attribute"))? as usize;
+    let v = &json["bufferViews"][view];
+    let ct = a["componentType"].as_u64().unwrap_or(0);
+    let size = match ct {
+        UNSIGNED_BYTE => 1,
+        UNSIGNED_SHORT => 2,
+        _ => 4,
+    };
+    let stride = v["byteStride"].as_u64().map_or(4 * size, |x| x as usize);
+    let off = (v["byteOffset"].as_u64().unwrap_or(0) + a["byteOffset"].as_u64().unwrap_or(0)) as usize;
+    Ok((off, stride, ct, a["normalized"].as_bool().unwrap_or(false)))
+}
+
+/// Facing: −Z when the feet (the lowest 4 % of the height) lie behind the hips, as the toes point
+/// forward; `vrm0` (VRM 0.x, which faces −Z) decides when the feet cannot.
+fn faces_back(points: &[DVec3], hips: DVec3, vrm0: bool) -> bool {
+    let (lo, hi) = points.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.y), b.max(p.y)));
+    let feet: Vec<f64> = points.iter().filter(|p| p.y < lo + 0.04 * (hi - lo)).map(|p| p.z).collect();
+    let d = if feet.is_empty() { 0.0 } else { feet.iter().sum::<f64>() / feet.len() as f64 - hips.z };
+    if d.abs() < 0.01 * (hi - lo) { vrm0 } else { d < 0.0 }
+}
+
+/// Reads every skinned primitive of `doc` with its vertices skinned at the nodes' rest transforms.
+fn read_prims(doc: &GltfFile, world: &[DAffine3]) -> Result<Vec<Prim>> {
+    let src = doc.source.as_str();
+    let g = gltf::Gltf::from_slice(&doc.to_glb()).map_err(|e| bad(src, "(file)", format!("cannot be read back ({e})")))?;
+    let buf = |_: gltf::Buffer| Some(doc.bin.as_slice());
+    let mut out = Vec::new();
+    let mut seen = HashSet::new();
+    for node in g.nodes() {
+        let (Some(mesh), Some(skin)) = (node.mesh(), node.skin()) else { continue };
+        if !seen.insert((mesh.index(), skin.index())) {
+            continue;
+        }
+        let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+        let ibm: Vec<DMat4> = match skin.reader(buf).read_inverse_bind_matrices() {
+            Some(m) => m.map(|c| DMat4::from_cols_array_2d(&c.map(|r| r.map(f64::from)))).collect(),
+            None => vec![DMat4::IDENTITY; joints.len()],
+        };
+        if ibm.len() < joints.len() {
+            return Err(bad(src, format!("skins[{}].inverseBindMatrices", skin.index()), "has fewer matrices than the skin has joints"));
+        }
+        let skinning: Vec<DMat4> = joints.iter().zip(&ibm).map(|(&j, m)| DMat4::from(world[j]) * *m).collect();
+        for p in mesh.primitives() {
+            let r = p.reader(buf);
+            let Some(pos) = r.read_positions() else { continue };
+            let pos: Vec<DVec3> = pos.map(|x| DVec3::from(x.map(f64::from))).collect();
+            let nor: Vec<DVec3> = r.read_normals().map(|n| n.map(|x| DVec3::from(x.map(f64::from))).collect()).unwrap_or_else(|| vec![DVec3::Y; pos.len()]);
+            let mut sets = Vec::new();
+            let (mut js, mut ws) = (Vec::new(), Vec::new());
+            let attr = |name: String| p.attributes().find(|(s, _)| s.to_string() == name).map(|(_, a)| a.index());
+            for set in 0.. {
+                let (Some(ja), Some(wa)) = (attr(format!("JOINTS_{set}")), attr(format!("WEIGHTS_{set}"))) else { break };
+                let (Some(j), Some(w)) = (r.read_joints(set), r.read_weights(set)) else { break };
+                let j: Vec<[u16; 4]> = j.into_u16().collect();
+                let w: Vec<[f32; 4]> = w.into_f32().collect();
+                if j.len() != pos.len() || w.len() != pos.len() {
+                    return Err(bad(src, format!("meshes[{}].primitives[{}]", mesh.index(), p.index()), "has skin attributes of another length than POSITION"));
+                }
+                if let Some(bad_slot) = j.iter().flatten().find(|&&s| s as usize >= joints.len()) {
+                    return Err(bad(
+                        src,
+                        format!("meshes[{}].primitives[{}].attributes.JOINTS_{set}", mesh.index(), p.index()),
+                        format!("names joint {bad_slot} but skin {} has {} joints", skin.index(), joints.len()),
+                    ));
+                }
+                sets.push((ja, wa));
+                js.push(j);
+                ws.push(w);
+            }
+            if sets.is_empty() {
+                continue;
+            }
+            layout(&doc.json, sets[0].0, src)?;
+            layout(&doc.json, sets[0].1, src)?;
+            let n = pos.len();
+            let mut wp = Vec::with_capacity(n);
+            let mut wn = Vec::with_capacity(n);
+            let mut joints_v = vec![Vec::new(); n];
+            let mut weights_v = vec![Vec::new(); n];
+            for i in 0..n {
+                let mut m = DMat4::ZERO;
+                let mut total = 0.0;
+                for s in 0..sets.len() {
+                    for k in 0..4 {
+                        let w = f64::from(ws[s][i][k]);
+                        if w > 0.0 {
+                            m += skinning[js[s][i][k] as usize] * w;
+                            total += w;
+                        }
+                    }
+                    joints_v[i].push(js[s][i]);
+                    weights_v[i].push(ws[s][i]);
+                }
+                let m = if total > 0.0 { m * (1.0 / total) } else { DMat4::from(world[node.index()]) };
+                wp.push(m.transform_point3(pos[i]));
+                wn.push(DMat3::from_mat4(m).mul_vec3(nor[i]).normalize_or(DVec3::Y));
+            }
+            let indices: Vec<u32> = match r.read_indices() {
+                Some(ix) => ix.into_u32().collect(),
+                None => (0..n as u32).collect(),
+            };
+            let to_world = joints.first().map_or(DMat3::IDENTITY, |_| DMat3::from_mat4(skinning[0]));
+            out.push(Prim {
+                mesh: mesh.index(),
+                prim: p.index(),
+                skin: skin.index(),
+                sets,
+                joints: transpose(joints_v),
+                weights: transpose(weights_v),
+                world: wp,
+                normals: wn,
+                indices,
+                to_world,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Per vertex per set → per set per vertex.
+fn transpose<T: Copy>(v: Vec<Vec<T>>) -> Vec<Vec<T>> {
+    let sets = v.first().map_or(0, Vec::len);
+    (0..sets).map(|s| v.iter().map(|x| x[s]).collect()).collect()
+}
+
+/// Decomposes an affine transform into glTF TRS fields on `node` (dropping `matrix` and identity parts).
+fn set_trs(node: &mut Value, m: DAffine3) {
+    let (s, r, t) = m.to_scale_rotation_translation();
+    let o = node.as_object_mut().expect("a node is an object");
+    for k in ["matrix", "translation", "rotation", "scale"] {
+        o.remove(k);
+    }
+    if t.length() > 0.0 {
+        o.insert("translation".into(), json!(t.as_vec3().to_array()));
+    }
+    let q = r.normalize().as_quat();
+    if q != glam::Quat::IDENTITY {
+        o.insert("rotation".into(), json!(q.to_array()));
+    }
+    if (s - DVec3::ONE).abs().max_element() > 1e-6 {
+        o.insert("scale".into(), json!(s.as_vec3().to_array()));
+    }
+}
+
+/// Binds the character `doc` to `rig`'s vertebral chain; see the module documentation. Errors name
+/// the file and what was looked for: no skinned mesh, no recognisable spine chain (pass the bones),
+/// no spine weights near the midline.
+pub fn bind_file(doc: &GltfFile, rig: &Rig, opts: &FileBindOptions) -> Result<(GltfFile, BindReport)> {
+    let src = doc.source.clone();
+    if !doc.is_skinned() {
+        return Err(bad(&src, "skins", "has no skinned mesh (no node with both a mesh and a skin); export the character with its armature and skin weights"));
+    }
+    let chain = doc.find_spine(opts.spine.as_deref())?;
+    chain.check(&doc.tree, &src)?;
+    let tree = &doc.tree;
+    let nn = tree.names.len();
+    let world = tree.world_rest();
+    let replaced: Vec<usize> = std::iter::once(chain.hips).chain(chain.spine.iter().copied()).collect();
+    let is_replaced = |i: usize| replaced.contains(&i);
+    let prims = read_prims(doc, &world)?;
+    if prims.is_empty() {
+        return Err(bad(&src, "meshes", "has no skinned primitive with POSITION, JOINTS_0 and WEIGHTS_0; export the skin weights"));
+    }
+
+    // Canonical frame: +Y up (glTF), facing +Z; the chain is placed there and turned back.
+    let all: Vec<DVec3> = prims.iter().flat_map(|p| p.world.iter().copied()).collect();
+    let vrm0 = doc.json["extensions"].get("VRM").is_some();
+    let back = faces_back(&all, world[chain.hips].translation, vrm0);
+    let turn = if back { DAffine3::from_rotation_y(std::f64::consts::PI) } else { DAffine3::IDENTITY };
+    let canon = |p: DVec3| turn.transform_point3(p);
+
+    // Bones: every node, parents first; the mesh's influences on them.
+    let mut order = Vec::with_capacity(nn);
+    let mut stack: Vec<usize> = (0..nn).filter(|&i| tree.parents[i].is_none()).rev().collect();
+    while let Some(i) = stack.pop() {
+        order.push(i);
+        stack.extend(tree.children(i).into_iter().rev());
+    }
+    let mut bone_of = vec![usize::MAX; nn];
+    for (b, &i) in order.iter().enumerate() {
+        bone_of[i] = b;
+    }
+    let skel0 = Skeleton::from_rig(rig);
+    let mut renamed = Vec::new();
+    let mut names: Vec<String> = tree.names.clone();
+    let taken: HashSet<String> = names.iter().map(|n| n.to_ascii_lowercase()).collect();
+    for (i, name) in names.iter_mut().enumerate() {
+        if !is_replaced(i) && skel0.find(name).is_some() {
+            let mut new = format!("{name}_bone");
+            let mut k = 2;
+            while taken.contains(&new.to_ascii_lowercase()) {
+                new = format!("{name}_bone{k}");
+                k += 1;
+            }
+            renamed.push((name.clone(), new.clone()));
+            *name = new;
+        }
+    }
+    let bones: Vec<Bone> = order.iter().map(|&i| Bone { name: names[i].clone(), parent: tree.parents[i].map(|p| bone_of[p]), rest: turn * world[i] }).collect();
+    let skins: Vec<Vec<usize>> = doc.json["skins"]
+        .as_array()
+        .map(|s| s.iter().map(|x| x["joints"].as_array().map(|j| j.iter().map(|v| v.as_u64().unwrap_or(0) as usize).collect()).unwrap_or_default()).collect())
+        .unwrap_or_default();
+    let mut mesh = TorsoMesh { positions: vec![], normals: vec![], uvs: vec![], indices: vec![], joints: vec![], weights: vec![] };
+    for p in &prims {
+        let base = mesh.positions.len() as u32;
+        mesh.indices.extend(p.indices.iter().map(|i| i + base));
+        for v in 0..p.world.len() {
+            mesh.positions.push(canon(p.world[v]).as_vec3());
+            mesh.normals.push(turn.transform_vector3(p.normals[v]).as_vec3());
+            let mut inf: Vec<(usize, f32)> = Vec::new();
+            for s in 0..p.sets.len() {
+                for k in 0..4 {
+                    let w = p.weights[s][v][k];
+                    if w > 0.0 {
+                        inf.push((bone_of[skins[p.skin][p.joints[s][v][k] as usize]], w));
+                    }
+                }
+            }
+            inf.sort_by(|a, b| b.1.total_cmp(&a.1));
+            let mut j = [0u16; 4];
+            let mut w = [0f32; 4];
+            for (k, &(b, x)) in inf.iter().take(4).enumerate() {
+                j[k] = u16::try_from(b).map_err(|_| bad(&src, "nodes", "has more than 65 535 nodes"))?;
+                w[k] = x;
+            }
+            mesh.joints.push(j);
+            mesh.weights.push(w);
+        }
+    }
+
+    // Scale: the rig's top joint at the height of the character's neck above its feet.
+    let floor = mesh.positions.iter().map(|p| f64::from(p.y)).fold(f64::MAX, f64::min);
+    let top = mesh.positions.iter().map(|p| f64::from(p.y)).fold(f64::MIN, f64::max);
+    let rest = rig.rest_pose();
+    let w0 = skel0.pose_world(&rest);
+    let rig_top = w0[rig.joints.len()].translation.y;
+    let neck = canon(world[chain.neck].translation);
+    // A whole figure (legs below the hips): the neck's height above the feet sets the scale and the
+    // sacrum sits at the rig's height above them; a torso alone: the hips-to-neck length sets it and
+    // the sacrum sits at the hips.
+    let hips = canon(world[chain.hips].translation);
+    let whole = hips.y - floor > 0.8 * (neck.y - hips.y);
+    let scale = if whole { (neck.y - floor) / rig_top } else { (neck.y - hips.y) / (rig_top - rig.anthropometry.sacrum_height) };
+    if !(scale.is_finite() && scale > 0.05 && scale < 20.0) {
+        return Err(bad(
+            &src,
+            "spine",
+            format!("puts the neck {:.3} m above the feet, which no standing humanoid has; check the chain and the file's units", neck.y - floor),
+        ));
+    }
+    let rig_s = scaled_chain(rig, scale);
+    let near_top: Vec<&Vec3> = mesh.positions.iter().filter(|p| f64::from(p.y) > top - 0.02 * scale).collect();
+    let head_xz = near_top.iter().fold(DVec3::ZERO, |a, p| a + p.as_dvec3()) / near_top.len().max(1) as f64;
+    let character = Character { mesh, bones };
+    let spine_bones: Vec<usize> = replaced.iter().map(|&i| bone_of[i]).collect();
+    let bopts = BindOptions {
+        mode: SkinMode::Smooth,
+        back_depth: rig_s.anthropometry.back_depth,
+        sacrum_height: Some(if whole { floor + rig_s.anthropometry.sacrum_height } else { hips.y }),
+        head_site: Some(DVec3::new(head_xz.x, top, head_xz.z)),
+        seam: 0.8,
+    };
+    let placed = bind::place(&character, &spine_bones, &rig_s, &bopts).map_err(|e| bad(&src, "spine", format!("{e}")))?;
+    let n = rig_s.joints.len();
+    let cw = placed.skeleton.pose_world(&rig_s.rest_pose());
+    let unturn = turn.inverse();
+    let chain_world: Vec<DAffine3> = (0..n + 2).map(|c| unturn * cw[c]).collect();
+
+    // Chain nodes: the replaced nodes are reused (hips → sacrum, each spine bone → the joint nearest
+    // its height), the others appended.
+    let k = chain.spine.len();
+    if k > n {
+        return Err(bad(&src, "spine", format!("has {k} spine bones, more than rig `{}` has joints ({n}); name fewer", rig.name)));
+    }
+    let mut node_of = vec![usize::MAX; n + 2];
+    node_of[0] = chain.hips;
+    let mut lowest = 1;
+    for (i, &b) in chain.spine.iter().enumerate() {
+        let y = canon(world[b].translation).y;
+        let hi = n - (k - 1 - i);
+        let c = (lowest..=hi).min_by(|&a, &c| (cw[a].translation.y - y).abs().total_cmp(&(cw[c].translation.y - y).abs())).unwrap_or(lowest);
+        node_of[c] = b;
+        lowest = c + 1;
+    }
+    let mut out = doc.clone();
+    let mut next = nn;
+    for slot in node_of.iter_mut() {
+        if *slot == usize::MAX {
+            *slot = next;
+            next += 1;
+            out.json["nodes"].as_array_mut().expect("nodes").push(json!({}));
+        }
+    }
+    for (old, new) in &renamed {
+        if let Some(node) = tree.names.iter().position(|x| x == old) {
+            out.json["nodes"][node]["name"] = json!(new);
+        }
+    }
+
+    // Re-parent the children of the replaced bones onto the vertebra at their level.
+    let mut kids: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+    let mut reparented = Vec::new();
+    let mut moved: HashMap<usize, DAffine3> = HashMap::new();
+    for &r in &replaced {
+        for ch in tree.children(r) {
+            if is_replaced(ch) {
+                continue;
+            }
+            // The neck hangs on the top joint (as in the built-in body), other bones on their level's slice.
+            let c = if ch == chain.neck { n } else { placed.slice(canon(world[ch].translation)).min(n) };
+            kids.entry(c).or_default().push(ch);
+            set_trs(&mut out.json["nodes"][ch], chain_world[c].inverse() * world[ch]);
+            moved.insert(ch, chain_world[c].inverse() * world[r]);
+            reparented.push((names[ch].clone(), placed.skeleton.names[c].clone()));
+        }
+    }
+    let locals = placed.skeleton.local_rotations(&rig_s.rest_pose());
+    for c in 0..n + 2 {
+        let idx = node_of[c];
+        let node = &mut out.json["nodes"][idx];
+        if let Some(o) = node.as_object_mut() {
+            for key in ["name", "children", "extras", "weights"] {
+                o.remove(key);
+            }
+        }
+        node["name"] = json!(placed.skeleton.names[c]);
+        let local = if c == 0 {
+            let parent = tree.parents[chain.hips].map_or(DAffine3::IDENTITY, |p| world[p]);
+            parent.inverse() * chain_world[0]
+        } else {
+            DAffine3::from_rotation_translation(locals[c], placed.skeleton.offsets[c])
+        };
+        set_trs(node, local);
+        let mut children: Vec<usize> = kids.get(&c).cloned().unwrap_or_default();
+        if c <= n {
+            children.insert(0, node_of[c + 1]);
+        }
+        if !children.is_empty() {
+            node["children"] = json!(children);
+        }
+        node["extras"] = match placed.skeleton.joint_of_node(c) {
+            Some(j) => json!({"limits": rig.joints[j].limits, "rest": rig.joints[j].rest, "limits_from_rest": rig.joints[j].limits_from_rest()}),
+            None if c == n + 1 => json!({"site": "head"}),
+            None => json!({}),
+        };
+        if node["extras"].as_object().is_some_and(|o| o.is_empty()) {
+            node.as_object_mut().unwrap().remove("extras");
+        }
+    }
+
+    // Skins: the chain joined to every skin that held a replaced bone, with bind matrices that keep
+    // the rest shape (chain node world⁻¹ · the skin's bind-to-world of its spine bone).
+    let mut slot_of: Vec<HashMap<usize, usize>> = Vec::new();
+    let json_skins = doc.json["skins"].as_array().cloned().unwrap_or_default();
+    for (si, s) in json_skins.iter().enumerate() {
+        let mut joints = skins[si].clone();
+        let mut map: HashMap<usize, usize> = joints.iter().enumerate().map(|(k, &j)| (j, k)).collect();
+        let Some(spine_slot) = joints.iter().position(|&j| is_replaced(j)) else {
+            slot_of.push(map);
+            continue;
+        };
+        let ibm_old: Vec<DMat4> = match s["inverseBindMatrices"].as_u64() {
+            Some(a) => read_mat4(doc, a as usize, joints.len()),
+            None => vec![DMat4::IDENTITY; joints.len()],
+        };
+        let bind_to_world = DMat4::from(world[joints[spine_slot]]) * ibm_old[spine_slot];
+        for &c in &node_of[..=n] {
+            if let std::collections::hash_map::Entry::Vacant(e) = map.entry(c) {
+                e.insert(joints.len());
+                joints.push(c);
+            }
+        }
+        let ibm: Vec<f32> = joints
+            .iter()
+            .enumerate()
+            .flat_map(|(k, &j)| {
+                let m = match node_of[..=n].iter().position(|&x| x == j) {
+                    Some(c) => DMat4::from(chain_world[c].inverse()) * bind_to_world,
+                    None => ibm_old[k],
+                };
+                m.as_mat4().to_cols_array()
+            })
+            .collect();
+        let v = push_view(&mut out.json, &mut out.bin, &f32_bytes(&ibm), None);
+        let a = push_accessor(&mut out.json, v, FLOAT as u32, joints.len(), "MAT4", None);
+        out.json["skins"][si]["joints"] = json!(joints);
+        out.json["skins"][si]["inverseBindMatrices"] = json!(a);
+        slot_of.push(map);
+    }
+
+    // Weights: each vertex's share on the replaced bones split over the chain's slices, written into
+    // the slots those bones held (then free slots, then a second set); every other pair kept as it was.
+    let mut changed = 0;
+    let mut split = Vec::new();
+    let mut done_acc = HashSet::new();
+    for p in &prims {
+        if !done_acc.insert(p.sets[0]) {
+            continue;
+        }
+        let old_joints = &skins[p.skin];
+        let slot = &slot_of[p.skin];
+        let nv = p.world.len();
+        let mut new_sets: Vec<Vec<([u16; 4], [f32; 4])>> = (0..p.sets.len()).map(|s| (0..nv).map(|v| (p.joints[s][v], p.weights[s][v])).collect()).collect();
+        for v in 0..nv {
+            let mut share = 0.0f64;
+            let mut free: Vec<(usize, usize)> = Vec::new();
+            for (s, set) in new_sets.iter().enumerate() {
+                for k in 0..4 {
+                    let (j, w) = (set[v].0[k] as usize, set[v].1[k]);
+                    let spine = w > 0.0 && s < p.sets.len() && old_joints.get(j).is_some_and(|o| is_replaced(*o));
+                    if spine {
+                        share += f64::from(w);
+                    }
+                    if spine || w <= 0.0 {
+                        free.push((s, k));
+                    }
+                }
+            }
+            if share <= 0.0 {
+                continue;
+            }
+            changed += 1;
+            placed.split(canon(p.world[v]), &mut split);
+            split.sort_by(|a, b| b.1.total_cmp(&a.1));
+            if free.len() < split.len() && new_sets.len() < 2 {
+                new_sets.push(vec![([0; 4], [0.0; 4]); nv]);
+                free.extend((0..4).map(|k| (1, k)));
+            }
+            let used = split.len().min(free.len());
+            let total: f64 = split[..used].iter().map(|x| x.1).sum();
+            for &(s, k) in &free {
+                new_sets[s][v] = (new_sets[s][v].0, new_sets[s][v].1);
+                new_sets[s][v].0[k] = 0;
+                new_sets[s][v].1[k] = 0.0;
+            }
+            let mut acc = 0.0f32;
+            for (q, &(c, ws)) in split[..used].iter().enumerate() {
+                let (s, k) = free[q];
+                let w = if q + 1 == used { share as f32 - acc } else { (share * ws / total) as f32 };
+                acc += w;
+                new_sets[s][v].0[k] = slot[&node_of[c]] as u16;
+                new_sets[s][v].1[k] = w;
+            }
+        }
+        write_sets(&mut out, p, &new_sets, &src)?;
+    }
+    let total_vertices: usize = prims.iter().map(|p| p.world.len()).sum();
+
+    // Animations: channels of replaced bones dropped, those of re-parented bones re-expressed in
+    // their new parent's frame.
+    let dropped = retarget_animations(&mut out, &replaced, &moved);
+
+    // Corrective morphs fitted to the character's mesh.
+    let mut correctives = 0;
+    if opts.correctives {
+        let skinned = placed.skin(&character.mesh);
+        let morphs = crate::corrective::build(&rig_s, &placed.skeleton, &skinned);
+        correctives = morphs.len();
+        add_morphs(&mut out, &prims, &morphs, unturn);
+    }
+    let scene = out.json["scene"].as_u64().unwrap_or(0) as usize;
+    if let Some(sc) = out.json["scenes"].get_mut(scene) {
+        if !sc["extras"].is_object() {
+            sc["extras"] = json!({});
+        }
+        let names: Vec<&str> = replaced.iter().map(|&i| tree.names[i].as_str()).collect();
+        sc["extras"]["spinerig_bind"] = json!({"rig": rig.name, "scale": scale, "replaced": names});
+    }
+    out.sync_buffer();
+    let out = GltfFile::from_bytes(&out.to_glb(), &src, None)?;
+    let report = BindReport {
+        replaced: replaced.iter().map(|&i| tree.names[i].clone()).collect(),
+        reparented,
+        renamed,
+        scale,
+        faces_back: back,
+        vertices: (changed, total_vertices),
+        correctives,
+        dropped_channels: dropped,
+    };
+    Ok((out, report))
+}
+
+fn f32_bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+fn read_mat4(doc: &GltfFile, acc: usize, count: usize) -> Vec<DMat4> {
+    let Ok((off, stride, _, _)) = layout(&doc.json, acc, &doc.source) else { return vec![DMat4::IDENTITY; count] };
+    let stride = if stride == 16 { 64 } else { stride };
+    (0..count)
+        .map(|k| {
+            let b = off + k * stride;
+            let mut c = [0f64; 16];
+            for (q, x) in c.iter_mut().enumerate() {
+                let s = b + 4 * q;
+                *x = doc.bin.get(s..s + 4).map_or(0.0, |v| f64::from(f32::from_le_bytes(v.try_into().unwrap())));
+            }
+            DMat4::from_cols_array(&c)
+        })
+        .collect()
+}
+
+/// Writes the new skin sets of `p`: set 0 in place (same component types, so untouched vertices keep
+/// their bytes) unless its joint type cannot hold the new slots; a second set as new accessors.
+fn write_sets(out: &mut GltfFile, p: &Prim, sets: &[Vec<([u16; 4], [f32; 4])>], src: &str) -> Result<()> {
+    let max_slot = sets.iter().flatten().flat_map(|x| x.0).max().unwrap_or(0);
+    for (s, set) in sets.iter().enumerate() {
+        let existing = p.sets.get(s).copied();
+        let (mut jt, mut wt) = (UNSIGNED_SHORT, FLOAT);
+        if let Some((ja, wa)) = existing {
+            let (joff, jstride, jct, _) = layout(&out.json, ja, src)?;
+            let (woff, wstride, wct, _) = layout(&out.json, wa, src)?;
+            if jct == UNSIGNED_BYTE && max_slot > 255 {
+                jt = UNSIGNED_SHORT;
+                wt = wct;
+            } else {
+                let (jsize, wsize) = (comp_size(jct), comp_size(wct));
+                let last = set.len().saturating_sub(1);
+                if joff + last * jstride + 4 * jsize > out.bin.len() || woff + last * wstride + 4 * wsize > out.bin.len() {
+                    return Err(bad(src, format!("accessors[{ja}]"), "reaches past the end of its buffer; re-export the file"));
+                }
+                for (v, (j, w)) in set.iter().enumerate() {
+                    for (k, &x) in j.iter().enumerate() {
+                        let at = joff + v * jstride + jsize * k;
+                        match jct {
+                            UNSIGNED_BYTE => out.bin[at] = x as u8,
+                            _ => out.bin[at..at + 2].copy_from_slice(&x.to_le_bytes()),
+                        }
+                    }
+                    for (k, raw) in quantize(w, wct).iter().enumerate() {
+                        let at = woff + v * wstride + wsize * k;
+                        out.bin[at..at + wsize].copy_from_slice(&raw[..wsize]);
+                    }
+                }
+                continue;
+            }
+        }
+        // A new accessor pair (a second set, or joints widened to 16 bits).
+        let jb: Vec<u8> = set
+            .iter()
+            .flat_map(|(j, _)| j.iter().flat_map(|x| if jt == UNSIGNED_BYTE { vec![*x as u8] } else { x.to_le_bytes().to_vec() }).collect::<Vec<u8>>())
+            .collect();
+        let jv = push_view(&mut out.json, &mut out.bin, &jb, Some(34962));
+        let ja = push_accessor(&mut out.json, jv, jt as u32, set.len(), "VEC4", None);
+        let wb: Vec<u8> = set.iter().flat_map(|(_, w)| quantize(w, wt).into_iter().flat_map(move |b| b[..comp_size(wt)].to_vec())).collect();
+        let wv = push_view(&mut out.json, &mut out.bin, &wb, Some(34962));
+        let wa = push_accessor(&mut out.json, wv, wt as u32, set.len(), "VEC4", None);
+        if wt != FLOAT {
+            out.json["accessors"][wa]["normalized"] = json!(true);
+        }
+        let attrs = &mut out.json["meshes"][p.mesh]["primitives"][p.prim]["attributes"];
+        attrs[format!("JOINTS_{s}")] = json!(ja);
+        attrs[format!("WEIGHTS_{s}")] = json!(wa);
+    }
+    Ok(())
+}
+
+fn comp_size(ct: u64) -> usize {
+    match ct {
+        UNSIGNED_BYTE => 1,
+        UNSIGNED_SHORT => 2,
+        _ => 4,
+    }
+}
+
+/// Four weights as raw little-endian components of type `ct` (normalized integers sum exactly to
+/// their rounded total: the largest takes the rounding).
+fn quantize(w: &[f32; 4], ct: u64) -> [[u8; 4]; 4] {
+    let mut out = [[0u8; 4]; 4];
+    match ct {
+        UNSIGNED_BYTE | UNSIGNED_SHORT => {
+            let max = if ct == UNSIGNED_BYTE { 255.0 } else { 65535.0 };
+            let total = (w.iter().sum::<f32>() * max).round() as i64;
+            let mut q: Vec<i64> = w.iter().map(|x| (x * max).round() as i64).collect();
+            let big = (0..4).max_by(|&a, &b| w[a].total_cmp(&w[b])).unwrap_or(0);
+            q[big] += total - q.iter().sum::<i64>();
+            for k in 0..4 {
+                let v = q[k].clamp(0, max as i64) as u32;
+                out[k] = v.to_le_bytes();
+            }
+        }
+        _ => {
+            for k in 0..4 {
+                out[k] = w[k].to_le_bytes();
+            }
+        }
+    }
+    out
+}
+
+/// Reads the float components of an accessor (any layout) as f32s, `width` per element.
+fn read_floats(out: &GltfFile, acc: usize, width: usize) -> Vec<f32> {
+    let a = &out.json["accessors"][acc];
+    let count = a["count"].as_u64().unwrap_or(0) as usize;
+    let Ok((off, stride, _, _)) = layout(&out.json, acc, &out.source) else { return vec![0.0; count * width] };
+    let stride = if out.json["bufferViews"][a["bufferView"].as_u64().unwrap_or(0) as usize]["byteStride"].is_u64() { stride } else { 4 * width };
+    (0..count)
+        .flat_map(|k| (0..width).map(move |q| (k, q)))
+        .map(|(k, q)| {
+            let s = off + k * stride + 4 * q;
+            out.bin.get(s..s + 4).map_or(0.0, |v| f32::from_le_bytes(v.try_into().unwrap()))
+        })
+        .collect()
+}
+
+/// Drops the channels that drove a replaced node, re-expresses those of re-parented nodes (`moved`:
+/// node → new parent rest⁻¹ · old parent rest), removes animations left empty. Returns the channels dropped.
+fn retarget_animations(out: &mut GltfFile, replaced: &[usize], moved: &HashMap<usize, DAffine3>) -> usize {
+    let Some(anims) = out.json["animations"].as_array().cloned() else { return 0 };
+    let mut dropped = 0;
+    let mut kept = Vec::new();
+    for mut a in anims {
+        let samplers = a["samplers"].as_array().cloned().unwrap_or_default();
+        let mut new_samplers = Vec::new();
+        let mut channels = Vec::new();
+        for ch in a["channels"].as_array().cloned().unwrap_or_default() {
+            let node = ch["target"]["node"].as_u64().map(|x| x as usize);
+            let path = ch["target"]["path"].as_str().unwrap_or_default().to_string();
+            if node.is_some_and(|n| replaced.contains(&n)) {
+                dropped += 1;
+                continue;
+            }
+            let Some(mut sampler) = ch["sampler"].as_u64().and_then(|s| samplers.get(s as usize)).cloned() else { continue };
+            if let Some(d) = node.and_then(|n| moved.get(&n)) {
+                let acc = sampler["output"].as_u64().unwrap_or(0) as usize;
+                let (width, is_rot) = match path.as_str() {
+                    "rotation" => (4, true),
+                    "translation" => (3, false),
+                    _ => (0, false),
+                };
+                if width > 0 && out.json["accessors"][acc]["componentType"].as_u64() == Some(FLOAT) {
+                    let vals = read_floats(out, acc, width);
+                    let (_, dq, _) = d.to_scale_rotation_translation();
+                    let new: Vec<f32> = vals
+                        .chunks(width)
+                        .flat_map(|c| {
+                            if is_rot {
+                                (dq * DQuat::from_array([c[0], c[1], c[2], c[3]].map(f64::from))).normalize().as_quat().to_array().to_vec()
+                            } else {
+                                d.transform_point3(DVec3::new(c[0].into(), c[1].into(), c[2].into())).as_vec3().to_array().to_vec()
+                            }
+                        })
+                        .collect();
+                    let count = vals.len() / width;
+                    let v = push_view(&mut out.json, &mut out.bin, &f32_bytes(&new), None);
+                    let kind = if is_rot { "VEC4" } else { "VEC3" };
+                    let a2 = push_accessor(&mut out.json, v, FLOAT as u32, count, kind, None);
+                    sampler["output"] = json!(a2);
+                }
+            }
+            let mut ch = ch.clone();
+            ch["sampler"] = json!(new_samplers.len());
+            new_samplers.push(sampler);
+            channels.push(ch);
+        }
+        if channels.is_empty() {
+            continue;
+        }
+        a["channels"] = json!(channels);
+        a["samplers"] = json!(new_samplers);
+        kept.push(a);
+    }
+    if kept.is_empty() {
+        out.json.as_object_mut().unwrap().remove("animations");
+    } else {
+        out.json["animations"] = json!(kept);
+    }
+    dropped
+}
+
+/// Adds the corrective morphs to every mesh of `prims` (sparse POSITION targets in each primitive's
+/// bind space, named in `extras.targetNames`, default weight 0), and widens the `weights` channels of
+/// existing animations with zeros for them.
+fn add_morphs(out: &mut GltfFile, prims: &[Prim], morphs: &[crate::corrective::Morph], unturn: DAffine3) {
+    let names: Vec<String> = morphs.iter().map(|m| m.name.clone()).collect();
+    // Per primitive, the range of merged-mesh vertices it holds.
+    let mut base = 0;
+    let mut ranges = Vec::new();
+    for p in prims {
+        ranges.push(base..base + p.world.len());
+        base += p.world.len();
+    }
+    let mut meshes_done: BTreeMap<usize, usize> = BTreeMap::new();
+    for (pi, p) in prims.iter().enumerate() {
+        let prim = &out.json["meshes"][p.mesh]["primitives"][p.prim];
+        let old = prim["targets"].as_array().map_or(0, Vec::len);
+        meshes_done.insert(p.mesh, old);
+        let to_local = p.to_world.inverse();
+        let r = ranges[pi].clone();
+        let mut targets = Vec::new();
+        for m in morphs {
+            let mut idx = Vec::new();
+            let mut vals = Vec::new();
+            let (mut lo, mut hi) = ([0f32; 3], [0f32; 3]);
+            for (k, &vi) in m.indices.iter().enumerate() {
+                let vi = vi as usize;
+                if !r.contains(&vi) {
+                    continue;
+                }
+                let d = to_local * unturn.transform_vector3(m.offsets[k].as_dvec3());
+                let d = d.as_vec3();
+                idx.push((vi - r.start) as u32);
+                vals.extend(d.to_array());
+                for q in 0..3 {
+                    lo[q] = lo[q].min(d[q]);
+                    hi[q] = hi[q].max(d[q]);
+                }
+            }
+            let count = p.world.len();
+            let mut acc = json!({"componentType": FLOAT, "count": count, "type": "VEC3", "min": lo, "max": hi});
+            if !idx.is_empty() {
+                let iv = push_view(&mut out.json, &mut out.bin, &idx.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>(), None);
+                let vv = push_view(&mut out.json, &mut out.bin, &f32_bytes(&vals), None);
+                acc["sparse"] = json!({"count": idx.len(), "indices": {"bufferView": iv, "componentType": 5125}, "values": {"bufferView": vv}});
+            }
+            let accs = out.json["accessors"].as_array_mut().unwrap();
+            accs.push(acc);
+            targets.push(json!({"POSITION": accs.len() - 1}));
+        }
+        let prim = &mut out.json["meshes"][p.mesh]["primitives"][p.prim];
+        let mut all = prim["targets"].as_array().cloned().unwrap_or_default();
+        all.extend(targets);
+        prim["targets"] = json!(all);
+    }
+    let added = morphs.len();
+    for (&mi, &old) in &meshes_done {
+        let mesh = &mut out.json["meshes"][mi];
+        let mut tn: Vec<Value> = mesh["extras"]["targetNames"].as_array().cloned().unwrap_or_else(|| (0..old).map(|k| json!(format!("target_{k}"))).collect());
+        tn.truncate(old);
+        tn.extend(names.iter().take(added).map(|n| json!(n)));
+        if !mesh["extras"].is_object() {
+            mesh["extras"] = json!({});
+        }
+        mesh["extras"]["targetNames"] = json!(tn);
+        let mut w: Vec<Value> = mesh["weights"].as_array().cloned().unwrap_or_else(|| vec![json!(0.0); old]);
+        w.resize(old + added, json!(0.0));
+        mesh["weights"] = json!(w);
+        // Primitives of this mesh that have no skin were not given the targets: give them zeros.
+        let prim_count = mesh["primitives"].as_array().map_or(0, Vec::len);
+        for pi in 0..prim_count {
+            let has = out.json["meshes"][mi]["primitives"][pi]["targets"].as_array().map_or(0, Vec::len);
+            if has < old + added {
+                let pos = out.json["meshes"][mi]["primitives"][pi]["attributes"]["POSITION"].as_u64().unwrap_or(0) as usize;
+                let count = out.json["accessors"][pos]["count"].as_u64().unwrap_or(0);
+                let mut all = out.json["meshes"][mi]["primitives"][pi]["targets"].as_array().cloned().unwrap_or_default();
+                for _ in has..old + added {
+                    let accs = out.json["accessors"].as_array_mut().unwrap();
+                    accs.push(json!({"componentType": FLOAT, "count": count, "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [0.0, 0.0, 0.0]}));
+                    all.push(json!({"POSITION": accs.len() - 1}));
+                }
+                out.json["meshes"][mi]["primitives"][pi]["targets"] = json!(all);
+            }
+        }
+        // Existing `weights` channels of nodes showing this mesh get zeros for the new targets.
+        let nodes: Vec<usize> =
+            out.json["nodes"].as_array().map(|a| (0..a.len()).filter(|&i| a[i]["mesh"].as_u64() == Some(mi as u64)).collect()).unwrap_or_default();
+        let anims = out.json["animations"].as_array().map_or(0, Vec::len);
+        for ai in 0..anims {
+            let chans = out.json["animations"][ai]["channels"].as_array().cloned().unwrap_or_default();
+            for ch in chans {
+                if ch["target"]["path"] != "weights" || !ch["target"]["node"].as_u64().is_some_and(|x| nodes.contains(&(x as usize))) {
+                    continue;
+                }
+                let si = ch["sampler"].as_u64().unwrap_or(0) as usize;
+                let acc = out.json["animations"][ai]["samplers"][si]["output"].as_u64().unwrap_or(0) as usize;
+                let vals = read_floats(out, acc, 1);
+                if old == 0 {
+                    continue;
+                }
+                let keys = vals.len() / old;
+                let interp_cubic = out.json["animations"][ai]["samplers"][si]["interpolation"] == "CUBICSPLINE";
+                let per = if interp_cubic { 3 } else { 1 };
+                let mut new = Vec::with_capacity(keys * (old + added));
+                for k in 0..keys {
+                    new.extend_from_slice(&vals[k * old..(k + 1) * old]);
+                    new.extend(std::iter::repeat_n(0.0f32, added));
+                }
+                let _ = per;
+                let v = push_view(&mut out.json, &mut out.bin, &f32_bytes(&new), None);
+                let a2 = push_accessor(&mut out.json, v, FLOAT as u32, new.len(), "SCALAR", None);
+                out.json["animations"][ai]["samplers"][si]["output"] = json!(a2);
+            }
+        }
+    }
+}

@@ -1,0 +1,89 @@
+//! `spinerig bind CHARACTER -o OUT.glb`: the rig's vertebral chain put into a user's skinned character.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use spinerig::bind_gltf::{self, FileBindOptions};
+use spinerig::character::GltfFile;
+
+use super::common::RigArg;
+use super::pose::print_written;
+use super::retarget::flag_hint;
+
+/// `--correctives`.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum YesNo {
+    /// On.
+    Yes,
+    /// Off.
+    No,
+}
+
+#[derive(Args, Debug)]
+pub struct BindCli {
+    /// The skinned humanoid character (.glb, or .gltf with its files beside it).
+    #[arg(value_name = "CHARACTER.glb")]
+    character: PathBuf,
+    #[command(flatten)]
+    rig: RigArg,
+    /// The character's spine chain, bottom to top: the hips, the spine bones, the neck (or just
+    /// HIPS,NECK); default: found from a VRM humanoid map or the usual bone names.
+    #[arg(long, value_name = "HIPS,SPINE,...,NECK", value_delimiter = ',')]
+    spine: Option<Vec<String>>,
+    /// Add corrective morph targets (flex_<J> / ext_<J>) fitted to the character's mesh.
+    #[arg(long, value_enum, value_name = "yes|no", default_value = "yes")]
+    correctives: YesNo,
+    /// Output file (.glb); may be given more than once.
+    #[arg(short = 'o', long = "output", value_name = "OUT.glb", required = true)]
+    output: Vec<PathBuf>,
+    /// No summary.
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn run(c: BindCli) -> Result<()> {
+    for p in &c.output {
+        if spinerig::export::Format::of(p)? != spinerig::export::Format::Glb {
+            anyhow::bail!("{}: a bound character is written as .glb; name the output OUT.glb", p.display());
+        }
+    }
+    let mut inputs: Vec<_> = c.rig.input().into_iter().collect();
+    inputs.push((c.character.clone(), format!("the character {}", c.character.display())));
+    spinerig::export::check_outputs(&c.output, &inputs)?;
+    let rig = c.rig.load()?;
+    let doc = GltfFile::read(&c.character)?;
+    let opts = FileBindOptions { spine: c.spine.clone(), correctives: c.correctives == YesNo::Yes };
+    let (out, report) = bind_gltf::bind_file(&doc, &rig, &opts).map_err(flag_hint)?;
+    let bytes = out.to_glb();
+    let staged =
+        c.output.iter().map(|p| spinerig::io::stage(p, |w| w.write_all(&bytes).map_err(spinerig::io::write_error(p)))).collect::<spinerig::Result<Vec<_>>>()?;
+    spinerig::io::commit(staged)?;
+    if !c.quiet {
+        for p in &c.output {
+            print_written(p)?;
+        }
+        println!(
+            "  replaced {} by rig `{}`'s {} joints (scaled {:.3}{}); {} of {} vertices re-weighted, every other weight kept",
+            report.replaced.join(", "),
+            rig.name,
+            rig.joints.len(),
+            report.scale,
+            if report.faces_back { ", turned to face -Z" } else { "" },
+            report.vertices.0,
+            report.vertices.1
+        );
+        let moved: Vec<String> = report.reparented.iter().map(|(b, c)| format!("{b} → {c}")).collect();
+        println!("  re-parented: {}", moved.join(", "));
+        for (a, b) in &report.renamed {
+            println!("  renamed bone `{a}` to `{b}` (its name is a vertebral chain node's)");
+        }
+        if report.dropped_channels > 0 {
+            println!("  dropped {} animation channels of the replaced bones (other bones keep theirs)", report.dropped_channels);
+        }
+        if report.correctives > 0 {
+            println!("  {} corrective morph targets fitted to the mesh", report.correctives);
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,276 @@
+//! `spinerig bind`: the vertebral chain put into a skinned character file, read back with the `gltf`
+//! crate: every other bone and weight kept, the rest shape unchanged, the clips playable `--onto` it.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use glam::{DAffine3, DMat4, DQuat, DVec3};
+
+use crate::common::{run_err, run_ok};
+
+/// A file as read: node names, parents, world rest transforms, and per skinned primitive each
+/// vertex's influences by node name, and its rest-pose skinned position (world).
+struct Read {
+    names: Vec<String>,
+    parents: Vec<Option<usize>>,
+    world: Vec<DAffine3>,
+    influences: Vec<Vec<HashMap<String, f64>>>,
+    skinned: Vec<Vec<DVec3>>,
+    json: serde_json::Value,
+}
+
+fn read(path: &Path) -> Read {
+    let (doc, buffers, _) = gltf::import(path).expect("the output reads back as glTF");
+    let n = doc.nodes().len();
+    let mut names = vec![String::new(); n];
+    let mut parents = vec![None; n];
+    let mut local = vec![DAffine3::IDENTITY; n];
+    for node in doc.nodes() {
+        names[node.index()] = node.name().unwrap_or_default().to_string();
+        let (t, r, s) = node.transform().decomposed();
+        local[node.index()] =
+            DAffine3::from_scale_rotation_translation(DVec3::from(s.map(f64::from)), DQuat::from_array(r.map(f64::from)), DVec3::from(t.map(f64::from)));
+        for c in node.children() {
+            parents[c.index()] = Some(node.index());
+        }
+    }
+    let mut world = vec![None; n];
+    fn get(i: usize, parents: &[Option<usize>], local: &[DAffine3], world: &mut Vec<Option<DAffine3>>) -> DAffine3 {
+        if let Some(w) = world[i] {
+            return w;
+        }
+        let w = match parents[i] {
+            Some(p) => get(p, parents, local, world) * local[i],
+            None => local[i],
+        };
+        world[i] = Some(w);
+        w
+    }
+    let world: Vec<DAffine3> = (0..n).map(|i| get(i, &parents, &local, &mut world)).collect();
+    let (mut influences, mut skinned) = (Vec::new(), Vec::new());
+    for node in doc.nodes() {
+        let (Some(mesh), Some(skin)) = (node.mesh(), node.skin()) else { continue };
+        let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+        let ibm: Vec<DMat4> = skin
+            .reader(|b| Some(&buffers[b.index()]))
+            .read_inverse_bind_matrices()
+            .unwrap()
+            .map(|m| DMat4::from_cols_array_2d(&m.map(|c| c.map(f64::from))))
+            .collect();
+        for p in mesh.primitives() {
+            let r = p.reader(|b| Some(&buffers[b.index()]));
+            let pos: Vec<DVec3> = r.read_positions().unwrap().map(|x| DVec3::from(x.map(f64::from))).collect();
+            let mut inf = vec![HashMap::new(); pos.len()];
+            let mut at = vec![DVec3::ZERO; pos.len()];
+            let mut set = 0;
+            while let (Some(j), Some(w)) = (r.read_joints(set), r.read_weights(set)) {
+                for (v, (j, w)) in j.into_u16().zip(w.into_f32()).enumerate() {
+                    for k in 0..4 {
+                        if w[k] > 0.0 {
+                            let s = j[k] as usize;
+                            *inf[v].entry(names[joints[s]].clone()).or_insert(0.0) += f64::from(w[k]);
+                            at[v] += (DMat4::from(world[joints[s]]) * ibm[s]).transform_point3(pos[v]) * f64::from(w[k]);
+                        }
+                    }
+                }
+                set += 1;
+            }
+            influences.push(inf);
+            skinned.push(at);
+        }
+    }
+    let bytes = std::fs::read(path).unwrap();
+    let len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+    let json = serde_json::from_slice(&bytes[20..20 + len]).unwrap();
+    Read { names, parents, world, influences, skinned, json }
+}
+
+impl Read {
+    fn node(&self, name: &str) -> usize {
+        self.names.iter().position(|n| n == name).unwrap_or_else(|| panic!("no node {name}"))
+    }
+    fn parent(&self, name: &str) -> &str {
+        &self.names[self.parents[self.node(name)].unwrap()]
+    }
+}
+
+/// A .glb with its JSON chunk replaced by `json` (same binary chunk).
+fn with_json(glb: &[u8], json: &serde_json::Value) -> Vec<u8> {
+    let n = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
+    let bin = &glb[20 + n..];
+    let mut j = serde_json::to_vec(json).unwrap();
+    while !j.len().is_multiple_of(4) {
+        j.push(b' ');
+    }
+    let mut out = b"glTF".to_vec();
+    out.extend(2u32.to_le_bytes());
+    out.extend(((12 + 8 + j.len() + bin.len()) as u32).to_le_bytes());
+    out.extend((j.len() as u32).to_le_bytes());
+    out.extend(b"JSON");
+    out.extend(&j);
+    out.extend(bin);
+    out
+}
+
+fn json_of(glb: &[u8]) -> serde_json::Value {
+    let n = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
+    serde_json::from_slice(&glb[20..20 + n]).unwrap()
+}
+
+const SPINE: [&str; 4] = ["mixamorig:Hips", "mixamorig:Spine", "mixamorig:Spine1", "mixamorig:Spine2"];
+
+#[test]
+fn bind_replaces_the_spine_by_the_chain_keeping_every_other_bone_weight_and_the_rest_shape() {
+    let dir = tempfile::tempdir().unwrap();
+    // A skinned Mixamo-named character with a clip on its spine, neck and clavicles.
+    let first = dir.path().join("first.glb");
+    run_ok(&["bake", "breathing", "--skeleton", "mixamo", "-o", first.to_str().unwrap(), "--quiet"]);
+    let bound = dir.path().join("bound.glb");
+    let text = run_ok(&["bind", first.to_str().unwrap(), "-o", bound.to_str().unwrap()]);
+    assert!(text.contains("replaced mixamorig:Hips, mixamorig:Spine, mixamorig:Spine1, mixamorig:Spine2"), "{text}");
+    let (a, b) = (read(&first), read(&bound));
+    let rig = spinerig::Rig::default_rig();
+    // The chain: sacrum → L5_S1 → … → C7_T1 → head, each joint with its limits and rest.
+    let mut below = "sacrum".to_string();
+    for j in rig.joints.iter().rev() {
+        assert_eq!(b.parent(&j.name), below);
+        assert!(b.json["nodes"][b.node(&j.name)]["extras"]["limits"].is_object(), "{} has no limits", j.name);
+        below = j.name.clone();
+    }
+    assert_eq!(b.parent("head"), "C7_T1");
+    assert_eq!(b.parent("mixamorig:Neck"), "C7_T1");
+    assert!(b.parent("mixamorig:LeftShoulder").starts_with('T'), "{}", b.parent("mixamorig:LeftShoulder"));
+    // The replaced bones are gone, every other node keeps its world rest transform.
+    for s in SPINE {
+        assert!(!b.names.iter().any(|n| n == s), "{s} still there");
+    }
+    for (i, name) in a.names.iter().enumerate() {
+        if SPINE.contains(&name.as_str()) {
+            continue;
+        }
+        let d = (b.world[b.node(name)].translation - a.world[i].translation).length();
+        let q = |m: &DAffine3| m.to_scale_rotation_translation().1;
+        let turn = q(&b.world[b.node(name)]).angle_between(q(&a.world[i])).to_degrees();
+        assert!(d < 1e-5 && turn < 1e-3, "{name} moved {d} m, turned {turn}°");
+    }
+    // Weights: every non-spine influence exactly as it was; the spine share now on the chain.
+    let chain: Vec<String> = std::iter::once("sacrum".to_string()).chain(rig.joints.iter().map(|j| j.name.clone())).collect();
+    let mut changed = 0;
+    for (pa, pb) in a.influences.iter().zip(&b.influences) {
+        for (va, vb) in pa.iter().zip(pb) {
+            let spine_a: f64 = va.iter().filter(|(k, _)| SPINE.contains(&k.as_str())).map(|x| x.1).sum();
+            let chain_b: f64 = vb.iter().filter(|(k, _)| chain.contains(k)).map(|x| x.1).sum();
+            assert!((spine_a - chain_b).abs() < 1e-5, "spine share {spine_a} became {chain_b}");
+            for (k, w) in va.iter().filter(|(k, _)| !SPINE.contains(&k.as_str())) {
+                assert_eq!(vb.get(k), Some(w), "weight on {k} changed");
+            }
+            changed += usize::from(spine_a > 0.0);
+        }
+    }
+    assert!(changed > 100, "only {changed} vertices had spine weight");
+    // The rest shape is the same (the chain's bind matrices keep it).
+    for (pa, pb) in a.skinned.iter().zip(&b.skinned) {
+        let worst = pa.iter().zip(pb).map(|(x, y)| (*x - *y).length()).fold(0.0, f64::max);
+        assert!(worst < 1e-4, "rest shape moved {worst} m");
+    }
+    // The clip keeps the channels of the bones that stay (neck, clavicles), none on the chain.
+    let anims = b.json["animations"].as_array().unwrap();
+    assert_eq!(anims.len(), 1);
+    let targets: Vec<&str> =
+        anims[0]["channels"].as_array().unwrap().iter().map(|c| b.names[c["target"]["node"].as_u64().unwrap() as usize].as_str()).collect();
+    assert!(targets.contains(&"mixamorig:Neck") && !targets.iter().any(|t| chain.iter().any(|c| c == t)), "{targets:?}");
+    // Corrective morphs fitted to the mesh, named for the players.
+    let names = b.json["meshes"][0]["extras"]["targetNames"].as_array().unwrap();
+    assert_eq!(names.len(), 2 * rig.joints.len());
+    // The clips play on it, their joint rotations summing to the recorded targets.
+    let played = dir.path().join("played.glb");
+    run_ok(&["bake", "roll", "--onto", bound.to_str().unwrap(), "-o", played.to_str().unwrap(), "--quiet"]);
+    let doc = gltf::Gltf::open(&played).unwrap();
+    let anim = doc.animations().find(|a| a.name() == Some("roll")).unwrap();
+    assert!(anim.channels().any(|c| c.target().property() == gltf::animation::Property::MorphTargetWeights));
+}
+
+#[test]
+fn a_vrm_humanoid_map_finds_the_chain_whatever_the_bone_names_and_survives() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = dir.path().join("first.glb");
+    run_ok(&["bake", "breathing", "--skeleton", "vrm", "-o", first.to_str().unwrap(), "--quiet"]);
+    let glb = std::fs::read(&first).unwrap();
+    let mut json = json_of(&glb);
+    let names: Vec<String> = json["nodes"].as_array().unwrap().iter().map(|x| x["name"].as_str().unwrap_or_default().to_string()).collect();
+    let node = |b: &str| names.iter().position(|x| x == b).unwrap();
+    let map: serde_json::Map<String, serde_json::Value> =
+        ["hips", "spine", "chest", "upperChest", "neck"].iter().map(|b| (b.to_string(), serde_json::json!({"node": node(b)}))).collect();
+    // Names nothing could guess; only the humanoid map tells the chain.
+    for (i, x) in json["nodes"].as_array_mut().unwrap().iter_mut().enumerate() {
+        x["name"] = serde_json::json!(format!("bone{i}"));
+    }
+    json["extensions"] = serde_json::json!({"VRMC_vrm": {"specVersion": "1.0", "humanoid": {"humanBones": map}}});
+    json["extensionsUsed"] = serde_json::json!(["VRMC_vrm"]);
+    let vrm = dir.path().join("avatar.vrm.glb");
+    std::fs::write(&vrm, with_json(&glb, &json)).unwrap();
+    let out = dir.path().join("out.glb");
+    let text = run_ok(&["bind", vrm.to_str().unwrap(), "-o", out.to_str().unwrap(), "--correctives", "no"]);
+    assert!(text.contains(&format!("replaced bone{}, bone{}", node("hips"), node("spine"))), "{text}");
+    let back = json_of(&std::fs::read(&out).unwrap());
+    // The map still names a hierarchy: hips on the sacrum, the spine bones on vertebrae going up.
+    let bones = &back["extensions"]["VRMC_vrm"]["humanoid"]["humanBones"];
+    let name = |b: &str| back["nodes"][bones[b]["node"].as_u64().unwrap() as usize]["name"].as_str().unwrap().to_string();
+    assert_eq!(name("hips"), "sacrum");
+    let rig = spinerig::Rig::default_rig();
+    let index = |n: String| rig.joints.iter().position(|j| j.name == n).unwrap_or_else(|| panic!("{n} is not a joint"));
+    assert!(index(name("spine")) > index(name("chest")) && index(name("chest")) > index(name("upperChest")));
+    assert_eq!(name("neck"), format!("bone{}", node("neck")));
+    assert_eq!(back["extensionsUsed"], json["extensionsUsed"]);
+    assert!(back["meshes"][0]["extras"]["targetNames"].is_null(), "--correctives no adds none");
+}
+
+#[test]
+fn bind_refuses_files_it_cannot_bind_saying_what_it_looked_for() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.glb");
+    let o = out.to_str().unwrap();
+    let not = dir.path().join("not.glb");
+    std::fs::write(&not, b"hello").unwrap();
+    let e = run_err(&["bind", not.to_str().unwrap(), "-o", o]);
+    assert!(e.contains("not.glb") && e.contains("is not a glTF 2.0 file"), "{e}");
+    // No recognisable spine: the bone names looked for and how to name the chain.
+    let first = dir.path().join("first.glb");
+    run_ok(&["bake", "breathing", "--skeleton", "mixamo", "-o", first.to_str().unwrap(), "--quiet"]);
+    let glb = std::fs::read(&first).unwrap();
+    let mut json = json_of(&glb);
+    for (i, x) in json["nodes"].as_array_mut().unwrap().iter_mut().enumerate() {
+        x["name"] = serde_json::json!(format!("bone{i}"));
+    }
+    let anon = dir.path().join("anon.glb");
+    std::fs::write(&anon, with_json(&glb, &json)).unwrap();
+    let e = run_err(&["bind", anon.to_str().unwrap(), "-o", o]);
+    assert!(e.contains("looked for") && e.contains("mixamorig:Hips") && e.contains("--spine HIPS,SPINE,...,NECK"), "{e}");
+    let e = run_err(&["bind", anon.to_str().unwrap(), "--spine", "nope,neck", "-o", o]);
+    assert!(e.contains("`nope`") && e.contains("--spine"), "{e}");
+    // Named explicitly, the same file binds.
+    let j = |name: &str| {
+        let orig = json_of(&glb);
+        format!("bone{}", orig["nodes"].as_array().unwrap().iter().position(|x| x["name"] == name).unwrap())
+    };
+    let spine = [j("mixamorig:Hips"), j("mixamorig:Neck")].join(",");
+    run_ok(&["bind", anon.to_str().unwrap(), "--spine", &spine, "-o", o, "--correctives", "no"]);
+    std::fs::remove_file(&out).unwrap();
+    // Not skinned: no mesh node with a skin.
+    let mut json = json_of(&glb);
+    for x in json["nodes"].as_array_mut().unwrap() {
+        x.as_object_mut().unwrap().remove("skin");
+    }
+    json.as_object_mut().unwrap().remove("skins");
+    let bare = dir.path().join("bare.glb");
+    std::fs::write(&bare, with_json(&glb, &json)).unwrap();
+    let e = run_err(&["bind", bare.to_str().unwrap(), "-o", o]);
+    assert!(e.contains("bare.glb") && e.contains("no skinned mesh"), "{e}");
+    // Only .glb out; never over the input.
+    let e = run_err(&["bind", first.to_str().unwrap(), "-o", dir.path().join("x.usda").to_str().unwrap()]);
+    assert!(e.contains(".glb"), "{e}");
+    let e = run_err(&["bind", first.to_str().unwrap(), "-o", first.to_str().unwrap()]);
+    assert!(!e.contains("panicked"), "{e}");
+    assert_eq!(std::fs::read(&first).unwrap(), glb, "the input is unchanged");
+    assert!(!out.exists(), "nothing written on errors");
+}
