@@ -884,3 +884,141 @@ fn add_morphs(out: &mut GltfFile, prims: &[Prim], morphs: &[crate::corrective::M
         }
     }
 }
+
+/// A bound character as spinerig's own asset sees it: the vertebral chain as a [`Skeleton`] (placed
+/// where the file has it) and every skinned vertex at rest, each weight moved onto the chain node the
+/// bone hangs from (bones off the chain keep fixed rotations relative to it, so for the chain's
+/// motion this skinning deforms the mesh exactly as the file's own).
+#[derive(Clone, Debug)]
+pub struct BoundCharacter {
+    /// The chain: `sacrum`, the joints bottom to top, `head`.
+    pub skeleton: Skeleton,
+    /// Every skinned primitive merged, world space, weights on the chain's nodes.
+    pub mesh: TorsoMesh,
+}
+
+/// Reads the chain and the mesh of a character bound with [`bind_file`]. Errors name the first chain
+/// node missing or out of place and say to bind the character first.
+pub fn read_bound(doc: &GltfFile, rig: &Rig) -> Result<BoundCharacter> {
+    let src = doc.source.as_str();
+    let (sacrum, joints) = doc.vertebral_nodes(rig)?;
+    let n = rig.joints.len();
+    let tree = &doc.tree;
+    let world = tree.world_rest();
+    let mut chain = vec![sacrum];
+    chain.extend(joints.iter().rev());
+    let mut skel = Skeleton::from_rig(rig);
+    for k in 1..chain.len() {
+        if tree.parents[chain[k]] != Some(chain[k - 1]) {
+            return Err(bad(
+                src,
+                "nodes",
+                format!(
+                    "has `{}` not under `{}`; the vertebral chain must run sacrum → L5_S1 → … → the top joint (bind the character with spinerig bind)",
+                    tree.names[chain[k]],
+                    tree.names[chain[k - 1]]
+                ),
+            ));
+        }
+        skel.offsets[k] = tree.rest[chain[k]].translation;
+    }
+    let (_, r, t) = world[sacrum].to_scale_rotation_translation();
+    skel.root_rotation = r.normalize();
+    skel.offsets[0] = t;
+    if let Some(h) = tree.children(chain[n]).into_iter().find(|&c| tree.names[c] == "head") {
+        skel.offsets[n + 1] = tree.rest[h].translation;
+    }
+    let node_of_chain: HashMap<usize, usize> = chain.iter().enumerate().map(|(k, &node)| (node, k)).collect();
+    let anchor = |mut i: usize| -> usize {
+        for _ in 0..tree.names.len() {
+            if let Some(&k) = node_of_chain.get(&i) {
+                return k;
+            }
+            match tree.parents[i] {
+                Some(p) => i = p,
+                None => return 0,
+            }
+        }
+        0
+    };
+    let prims = read_prims(doc, &world)?;
+    let skins: Vec<Vec<usize>> = doc.json["skins"]
+        .as_array()
+        .map(|s| s.iter().map(|x| x["joints"].as_array().map(|j| j.iter().map(|v| v.as_u64().unwrap_or(0) as usize).collect()).unwrap_or_default()).collect())
+        .unwrap_or_default();
+    let mut mesh = TorsoMesh { positions: vec![], normals: vec![], uvs: vec![], indices: vec![], joints: vec![], weights: vec![] };
+    for p in &prims {
+        let base = mesh.positions.len() as u32;
+        mesh.indices.extend(p.indices.iter().map(|i| i + base));
+        for v in 0..p.world.len() {
+            mesh.positions.push(p.world[v].as_vec3());
+            mesh.normals.push(p.normals[v].as_vec3());
+            let mut inf: Vec<(usize, f32)> = Vec::new();
+            for s in 0..p.sets.len() {
+                for k in 0..4 {
+                    let w = p.weights[s][v][k];
+                    if w > 0.0 {
+                        let c = anchor(skins[p.skin][p.joints[s][v][k] as usize]);
+                        match inf.iter_mut().find(|x| x.0 == c) {
+                            Some(x) => x.1 += w,
+                            None => inf.push((c, w)),
+                        }
+                    }
+                }
+            }
+            inf.sort_by(|a, b| b.1.total_cmp(&a.1));
+            inf.truncate(4);
+            let total: f32 = inf.iter().map(|x| x.1).sum::<f32>().max(1e-12);
+            let (mut j, mut w) = ([0u16; 4], [0f32; 4]);
+            for (k, &(c, x)) in inf.iter().enumerate() {
+                j[k] = c as u16;
+                w[k] = x / total;
+            }
+            if inf.is_empty() {
+                w[0] = 1.0;
+            }
+            mesh.joints.push(j);
+            mesh.weights.push(w);
+        }
+    }
+    if mesh.positions.is_empty() {
+        return Err(bad(src, "meshes", "has no skinned primitive; bind the character with spinerig bind"));
+    }
+    Ok(BoundCharacter { skeleton: skel, mesh })
+}
+
+/// Whether the file's meshes carry the corrective morphs of `rig` (`flex_<J>` in `extras.targetNames`).
+pub fn has_correctives(doc: &GltfFile, rig: &Rig) -> bool {
+    let want = format!("flex_{}", rig.joints[0].name);
+    doc.json["meshes"].as_array().is_some_and(|m| m.iter().any(|x| x["extras"]["targetNames"].as_array().is_some_and(|t| t.iter().any(|n| n == &json!(want)))))
+}
+
+/// Fits the corrective morphs to a bound character that has none and adds them to its meshes (as
+/// [`bind_file`] does); returns how many were added (0 when it already has them).
+pub fn add_correctives(doc: &mut GltfFile, rig: &Rig) -> Result<usize> {
+    if has_correctives(doc, rig) {
+        return Ok(0);
+    }
+    let bound = read_bound(doc, rig)?;
+    let morphs = crate::corrective::build(rig, &bound.skeleton, &bound.mesh);
+    let world = doc.tree.world_rest();
+    let prims = read_prims(doc, &world)?;
+    add_morphs(doc, &prims, &morphs, DAffine3::IDENTITY);
+    doc.sync_buffer();
+    Ok(morphs.len())
+}
+
+/// The bound character as an [`crate::asset::Asset`] (for the USD writer): its chain, its merged mesh
+/// skinned on the chain, the static `pose` and `animations`, and the corrective morphs when
+/// `correctives` (fitted to the mesh).
+pub fn asset_of(
+    doc: &GltfFile,
+    rig: &Rig,
+    pose: &[crate::rig::Angles],
+    animations: Vec<crate::asset::Animation>,
+    correctives: bool,
+) -> Result<crate::asset::Asset> {
+    let bound = read_bound(doc, rig)?;
+    let morphs = if correctives { crate::corrective::build(rig, &bound.skeleton, &bound.mesh) } else { Vec::new() };
+    Ok(crate::asset::Asset { rig: rig.clone(), skeleton: bound.skeleton, torso: bound.mesh, pose: pose.to_vec(), animations, morphs })
+}

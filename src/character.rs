@@ -476,11 +476,35 @@ impl GltfFile {
         Ok(())
     }
 
+    /// Sets the default weights of the corrective morphs (`flex_<J>`/`ext_<J>`) of every mesh that has
+    /// them to those of `pose` (degrees, rig order); other morph weights are kept.
+    pub fn set_morph_weights(&mut self, rig: &Rig, pose: &[Angles]) {
+        let w = crate::corrective::weights(rig, pose);
+        let wanted: Vec<String> = rig.joints.iter().flat_map(|j| [format!("flex_{}", j.name), format!("ext_{}", j.name)]).collect();
+        let Some(meshes) = self.json["meshes"].as_array_mut() else { return };
+        for mesh in meshes {
+            let names: Vec<String> =
+                mesh["extras"]["targetNames"].as_array().map(|a| a.iter().map(|x| x.as_str().unwrap_or_default().to_string()).collect()).unwrap_or_default();
+            if !names.iter().any(|n| wanted.contains(n)) {
+                continue;
+            }
+            let mut weights: Vec<Value> = mesh["weights"].as_array().cloned().unwrap_or_default();
+            weights.resize(names.len(), json!(0.0));
+            for (t, n) in names.iter().enumerate() {
+                if let Some(s) = wanted.iter().position(|x| x == n) {
+                    weights[t] = json!(w[s]);
+                }
+            }
+            mesh["weights"] = json!(weights);
+        }
+    }
+
     /// Adds a baked vertebral clip to a bound character: one LINEAR rotation channel per joint node,
     /// `extras.spinerig` as in every spinerig animation (fps, order, targets), and, on every mesh node
-    /// whose mesh has the corrective morphs (`flex_<J>`/`ext_<J>` in `extras.targetNames`), a `weights`
-    /// channel driving them (the mesh's other morph targets keep their default weights).
-    pub fn add_vertebral(&mut self, rig: &Rig, anim: &Animation) -> Result<()> {
+    /// whose mesh has the corrective morphs (`flex_<J>`/`ext_<J>` in `extras.targetNames`) and when
+    /// `correctives`, a `weights` channel driving them (the mesh's other morph targets keep their
+    /// default weights).
+    pub fn add_vertebral(&mut self, rig: &Rig, anim: &Animation, correctives: bool) -> Result<()> {
         let (_, joints) = self.vertebral_nodes(rig)?;
         let frames = anim.frames();
         let times: Vec<f32> = (0..frames).map(|k| (k as f64 / anim.fps as f64) as f32).collect();
@@ -507,7 +531,7 @@ impl GltfFile {
         // Corrective morph weights.
         let wanted: Vec<String> = rig.joints.iter().flat_map(|j| [format!("flex_{}", j.name), format!("ext_{}", j.name)]).collect();
         let nodes = self.json["nodes"].as_array().cloned().unwrap_or_default();
-        for (ni, node) in nodes.iter().enumerate() {
+        for (ni, node) in nodes.iter().enumerate().filter(|_| correctives) {
             let Some(mi) = node["mesh"].as_u64().map(|x| x as usize) else {
                 continue;
             };

@@ -13,7 +13,7 @@ use spinerig::clip::{self, Clip};
 use spinerig::export::Format;
 
 use super::common::{BodyArgs, RigArg, TIMING_ORIGIN, TimingArgs, clip_input, write_outputs};
-use super::pose::{SkinArg, print_written};
+use super::pose::SkinArg;
 
 /// Arguments of `spinerig bake`.
 #[derive(Args, Debug)]
@@ -45,6 +45,9 @@ pub struct BakeCli {
     /// them), everything else as it was.
     #[arg(long, value_name = "BOUND.glb", conflicts_with = "skeleton")]
     pub onto: Option<PathBuf>,
+    /// With --onto: fit the corrective morphs to the character's mesh if it has none, and key them.
+    #[arg(long, value_enum, value_name = "yes|no", default_value = "yes", requires = "onto")]
+    pub correctives: super::bind::YesNo,
 }
 
 /// `--skeleton` and its options: retarget onto a game skeleton instead of writing the vertebral asset.
@@ -71,11 +74,11 @@ pub fn run(c: BakeCli) -> Result<()> {
     // Check every output extension and every clip before any work, so a typo fails fast and writes nothing.
     for p in &c.output {
         let f = Format::of(p)?;
-        if (c.target.skeleton.is_some() || c.onto.is_some()) && f != Format::Glb {
-            anyhow::bail!(
-                "{}: with --skeleton or --onto the output is the character file with the clips added, written as .glb; name it FILE.glb",
-                p.display()
-            );
+        if c.target.skeleton.is_some() && f != Format::Glb {
+            anyhow::bail!("{}: with --skeleton the output is the character file with the clips added, written as .glb; name it FILE.glb", p.display());
+        }
+        if c.onto.is_some() && f != Format::Glb && f != Format::Usda {
+            anyhow::bail!("{}: with --onto the output is the character with the clips added, as .glb or .usda; name it FILE.glb or FILE.usda", p.display());
         }
     }
     let mut inputs: Vec<_> = c.rig.input().into_iter().chain(c.clips.iter().filter_map(|s| clip_input(s))).collect();
@@ -134,16 +137,16 @@ pub fn run(c: BakeCli) -> Result<()> {
     }
     if let Some(onto) = &c.onto {
         let mut doc = spinerig::character::GltfFile::read(onto)?;
+        let base = doc.clone();
+        let on = c.correctives == super::bind::YesNo::Yes;
+        if on {
+            spinerig::bind_gltf::add_correctives(&mut doc, &rig)?;
+        }
         for a in &animations {
-            doc.add_vertebral(&rig, a)?;
+            doc.add_vertebral(&rig, a, on)?;
         }
-        for p in &c.output {
-            doc.write_glb(p)?;
-            if !c.quiet {
-                print_written(p)?;
-            }
-        }
-        return Ok(());
+        let pose = rig.rest_pose();
+        return super::bind::write_character(&doc, &c.output, || spinerig::bind_gltf::asset_of(&base, &rig, &pose, animations.clone(), on), c.quiet);
     }
     if let Some(target) = &c.target.skeleton {
         return super::retarget::run(&rig, &animations, target, &c.target, &c.output, c.quiet);

@@ -42,6 +42,35 @@ pub struct BindCli {
     quiet: bool,
 }
 
+/// Writes a bound character (`doc`, with its clips or pose already added) to every output: `.glb` as
+/// the file itself, `.usda` as spinerig's asset of its chain and merged mesh (`asset` builds it, once),
+/// all or none.
+pub fn write_character(doc: &GltfFile, outputs: &[PathBuf], asset: impl FnOnce() -> spinerig::Result<spinerig::asset::Asset>, quiet: bool) -> Result<()> {
+    let bytes = doc.to_glb();
+    let mut usd = None;
+    let mut asset = Some(asset);
+    let mut staged = Vec::new();
+    for p in outputs {
+        match spinerig::export::Format::of(p)? {
+            spinerig::export::Format::Glb => staged.push(spinerig::io::stage(p, |w| w.write_all(&bytes).map_err(spinerig::io::write_error(p)))?),
+            spinerig::export::Format::Usda => {
+                if usd.is_none() {
+                    usd = Some((asset.take().expect("built once"))()?);
+                }
+                staged.extend(spinerig::export::stage_file(p, usd.as_ref().expect("just built"))?);
+            }
+            _ => anyhow::bail!("{}: a bound character is written as .glb or .usda; name the output FILE.glb or FILE.usda", p.display()),
+        }
+    }
+    spinerig::io::commit(staged)?;
+    if !quiet {
+        for p in outputs {
+            print_written(p)?;
+        }
+    }
+    Ok(())
+}
+
 pub fn run(c: BindCli) -> Result<()> {
     for p in &c.output {
         if spinerig::export::Format::of(p)? != spinerig::export::Format::Glb {

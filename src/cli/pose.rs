@@ -47,17 +47,21 @@ pub struct PoseCli {
     #[arg(short = 'o', long = "output", value_name = "FILE", required = true)]
     output: Vec<PathBuf>,
     /// Pose a character bound with `spinerig bind` instead of the built-in torso: the file is written
-    /// back (.glb) with its vertebral joints in the pose, everything else as it was.
+    /// back (.glb) with its vertebral joints in the pose, everything else as it was, or as .usda (its
+    /// chain and merged mesh).
     #[arg(long, value_name = "BOUND.glb")]
     onto: Option<PathBuf>,
+    /// With --onto: fit the corrective morphs to the character's mesh if it has none, and weight them.
+    #[arg(long, value_enum, value_name = "yes|no", default_value = "yes", requires = "onto")]
+    correctives: super::bind::YesNo,
 }
 
 pub fn run(c: PoseCli) -> Result<()> {
     // Check every extension before any work, so a typo fails fast and writes nothing.
     for p in &c.output {
         let f = Format::of(p)?;
-        if c.onto.is_some() && f != Format::Glb {
-            anyhow::bail!("{}: a bound character is written as .glb; name the output FILE.glb", p.display());
+        if c.onto.is_some() && f != Format::Glb && f != Format::Usda {
+            anyhow::bail!("{}: a bound character is written as .glb or .usda; name the output FILE.glb or FILE.usda", p.display());
         }
     }
     let mut inputs: Vec<_> = c.solve.rig.input().into_iter().collect();
@@ -92,12 +96,16 @@ pub fn run(c: PoseCli) -> Result<()> {
     };
     if let Some(onto) = &c.onto {
         let mut doc = spinerig::character::GltfFile::read(onto)?;
-        doc.set_pose(&rig, &pose)?;
-        for p in &c.output {
-            doc.write_glb(p)?;
-            print_written(p)?;
+        let on = c.correctives == super::bind::YesNo::Yes;
+        if on {
+            spinerig::bind_gltf::add_correctives(&mut doc, &rig)?;
         }
-        return Ok(());
+        doc.set_pose(&rig, &pose)?;
+        if on {
+            doc.set_morph_weights(&rig, &pose);
+        }
+        let base = spinerig::character::GltfFile::read(onto)?;
+        return super::bind::write_character(&doc, &c.output, || spinerig::bind_gltf::asset_of(&base, &rig, &pose, Vec::new(), on), false);
     }
     let asset = Asset::posed(rig, &pose, c.skin.into())?;
     write_outputs(&c.output, &inputs, &asset, false)

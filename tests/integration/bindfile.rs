@@ -191,6 +191,39 @@ fn bind_replaces_the_spine_by_the_chain_keeping_every_other_bone_weight_and_the_
 }
 
 #[test]
+fn onto_a_bound_character_writes_usda_and_fits_correctives_it_lacks() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = dir.path().join("first.glb");
+    run_ok(&["bake", "breathing", "--skeleton", "mixamo", "-o", first.to_str().unwrap(), "--quiet"]);
+    let bound = dir.path().join("bound.glb");
+    run_ok(&["bind", first.to_str().unwrap(), "--correctives", "no", "-o", bound.to_str().unwrap(), "--quiet"]);
+    let targets = |p: &Path| json_of(&std::fs::read(p).unwrap())["meshes"][0]["extras"]["targetNames"].as_array().map_or(0, Vec::len);
+    assert_eq!(targets(&bound), 0);
+    let rig = spinerig::Rig::default_rig();
+    // --onto fits the correctives the file lacks (default), or leaves them out.
+    let (glb, usda) = (dir.path().join("roll.glb"), dir.path().join("roll.usda"));
+    run_ok(&["bake", "roll", "--onto", bound.to_str().unwrap(), "-o", glb.to_str().unwrap(), "-o", usda.to_str().unwrap(), "--quiet"]);
+    assert_eq!(targets(&glb), 2 * rig.joints.len());
+    let plain = dir.path().join("plain.glb");
+    run_ok(&["bake", "roll", "--onto", bound.to_str().unwrap(), "--correctives", "no", "-o", plain.to_str().unwrap(), "--quiet"]);
+    assert_eq!(targets(&plain), 0);
+    // The .usda: the chain as the Skeleton, the character's mesh bound to it, the clip and its shapes.
+    let text = std::fs::read_to_string(&usda).unwrap();
+    assert!(text.contains("def SkelRoot") && text.contains("def Skeleton") && text.contains("\"sacrum/L5_S1\""), "no skeleton");
+    assert!(text.contains("def SkelAnimation \"roll\"") && text.contains("spinerig:target.timeSamples"), "no animation");
+    let n = read(&first).skinned.iter().map(Vec::len).sum::<usize>();
+    let points = text.lines().find(|l| l.trim_start().starts_with("point3f[] points")).unwrap();
+    assert_eq!(points.matches('(').count(), n, "every skinned vertex is a point");
+    assert_eq!(text.matches("def BlendShape").count(), 2 * rig.joints.len());
+    // A pose onto it: .usda too; other formats refused.
+    let posed = dir.path().join("posed.usda");
+    run_ok(&["pose", "--target", "30,0,0", "--onto", bound.to_str().unwrap(), "-o", posed.to_str().unwrap()]);
+    assert!(std::fs::read_to_string(&posed).unwrap().contains("spinerig:target"));
+    let e = run_err(&["bake", "roll", "--onto", bound.to_str().unwrap(), "-o", dir.path().join("x.gltf").to_str().unwrap()]);
+    assert!(e.contains(".glb or .usda"), "{e}");
+}
+
+#[test]
 fn a_vrm_humanoid_map_finds_the_chain_whatever_the_bone_names_and_survives() {
     let dir = tempfile::tempdir().unwrap();
     let first = dir.path().join("first.glb");
