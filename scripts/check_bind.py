@@ -9,12 +9,12 @@ BOUND.glb -o PLAYED.glb`. Blender imports each (bone_heuristic='BLENDER'):
   skinned mesh and vertex, every weight on a bone that stays equals ORIGINAL's (≤ 1e-6), and the weights
   on the chain sum to what the replaced bones had (≤ 1e-5);
 - PLAYED: one armature; per clip one action whose vertebral joint rotations sum to
-  extras.spinerig.targets at every key (≤ 0.01°).
-Measured and printed (`MEASURED` lines, not yet passed or failed: the corrective shapes fitted to a whole
-character do not yet keep it within these targets): the torso's volume (the triangles weighted at least
-half to the chain, closed by a cone from the T9_T10 joint; target ±2 % of the bind pose at every key),
-the whole body's volume, and new folds (adjacent triangles turning by more than 120° where they did not
-in the bind pose; target none).
+  extras.spinerig.targets at every key (≤ 0.01°), and the whole mesh's volume (signed, uncapped: a glTF
+  mesh split at UV seams is closed in space) within ±2 % of the bind pose at every key.
+Measured and printed (`MEASURED` lines, not passed or failed): the torso region's volume (the triangles
+weighted at least half to the chain, closed by a cone from the T9_T10 joint: an open patch, so its cuts
+at the shoulders and hips move the number too; target ±2 %) and new folds (adjacent triangles turning
+by more than 120° where they did not in the bind pose; target none).
 Prints PASS/FAIL/MEASURED lines and `N passed, M failed`.
 """
 import json
@@ -28,8 +28,7 @@ import bpy
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from check_blender import (gltf_locals, key_frames, orthonormal, positions, read_gltf, reset, rest_frames,  # noqa: E402
                            set_frame, skinned_meshes, sums_over_keys, use_action, TOL_SUM)
-from check_blender import mesh_topology  # noqa: E402
-from checklib import check, finish, quat_to_mat, volume  # noqa: E402
+from checklib import check, finish, quat_to_mat  # noqa: E402
 
 TOL_WEIGHT = 1e-6
 TOL_TORSO_VOLUME = 0.02
@@ -184,17 +183,20 @@ def check_played(played):
     def origin():
         return (mw @ np.append(np.array(arm.pose.bones["T9_T10"].head), 1.0))[:3]
 
+    # The bind pose: the armature at rest, the shape keys at the basis (as check_blender.rest_mesh_state).
     arm.data.pose_position = "REST"
-    lock = body.show_only_shape_key
-    body.show_only_shape_key = True
+    lock, active = body.show_only_shape_key, body.active_shape_key_index
+    if me.shape_keys:
+        body.show_only_shape_key, body.active_shape_key_index = True, 0
     bpy.context.view_layer.update()
     co0 = positions(body)
     v0 = torso_volume(co0, torso, origin())
-    topo = mesh_topology(body)
-    b0 = volume(co0, topo[0], topo[1])
+    # The whole mesh's signed volume (no caps: a glTF mesh split at UV seams is closed in space, and
+    # capping its seams as if they were holes would add false faces).
+    b0 = torso_volume(co0, tri, np.zeros(3))
     fold0 = folded(co0, tri, pairs)
     arm.data.pose_position = "POSE"
-    body.show_only_shape_key = lock
+    body.show_only_shape_key, body.active_shape_key_index = lock, active
     bpy.context.view_layer.update()
     check(v0 > 0, f"{tag}: the torso ({len(torso)} of {len(tri)} triangles) has a positive volume", f"{v0 * 1000:.2f} L")
     actions = {a.name: a for a in bpy.data.actions}
@@ -213,16 +215,17 @@ def check_played(played):
         for fr in frames:
             set_frame(fr)
             co = positions(body)
-            wb = volume(co, topo[0], topo[1]) / b0 - 1.0
+            wb = torso_volume(co, tri, np.zeros(3)) / b0 - 1.0
             whole = wb if abs(wb) > abs(whole) else whole
             e = torso_volume(co, torso, origin()) / v0 - 1.0
             if abs(e) >= abs(worst):
                 worst, at = e, fr
             new_folds = max(new_folds, int(np.sum(folded(co, tri, pairs) & ~fold0)))
+        check(abs(whole) <= TOL_TORSO_VOLUME, f"{tag}: `{name}`: the whole mesh's volume within ±{TOL_TORSO_VOLUME * 100:.0f} % of the bind pose at {len(frames)} keys",
+              f"worst {whole * 100:+.2f} % of {b0 * 1000:.1f} L")
         met = "within" if abs(worst) <= TOL_TORSO_VOLUME else "NOT within"
-        print(f"MEASURED {tag}: `{name}`: torso volume {met} ±{TOL_TORSO_VOLUME * 100:.0f} % of the bind pose at {len(frames)} keys: "
-              f"worst {worst * 100:+.2f} % at frame {at}; whole body worst {whole * 100:+.2f} % of {b0 * 1000:.1f} L; "
-              f"new folds (> {FOLD_DEGREES:.0f}°) at the worst key: {new_folds}")
+        print(f"MEASURED {tag}: `{name}`: torso-region volume (cone over the open patch) {met} ±{TOL_TORSO_VOLUME * 100:.0f} % at {len(frames)} keys: "
+              f"worst {worst * 100:+.2f} % at frame {at}; new folds (> {FOLD_DEGREES:.0f}°) at the worst key: {new_folds}")
 
 
 def main(argv):
