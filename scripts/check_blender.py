@@ -427,6 +427,15 @@ def check_gltf(path, usd_out):
                 if check(len(wch) == 1, f"{tag}: `{name}` keys the morph weights (one `weights` channel)", f"{len(wch)} channels"):
                     w = accessor_floats(doc, bin_, a["samplers"][wch[0]["sampler"]]["output"]).reshape(len(frames), n_targets)
                     shape_weights_match(f"`{name}`", frames, w)
+                    if name == "breathing" and "breath" in target_names and shape_keys is not None:
+                        col = w[:, target_names.index("breath")]
+                        values = []
+                        for k in (0, int(np.argmax(col))):
+                            set_frame(frames[k])
+                            values.append(shape_keys.key_blocks["breath"].value)
+                        check(abs(values[0]) <= 1e-4 and abs(values[1] - 1.0) <= 1e-4,
+                              f"{tag}: `breathing` breathes: shape key `breath` is 0 at the first key and 1 at full inspiration",
+                              f"{values}")
             if meshes:
                 check_mesh_motion(tag, meshes[0], arm, frames, f"`{name}`")
         if first is not None:

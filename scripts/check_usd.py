@@ -368,6 +368,8 @@ def check_blendshapes(tag, anim, q, shapes, tcs, rot_attr, ajoints):
         for name, w in zip(names, raw):
             if not 0.0 <= w <= 1.0:
                 outside.append(f"{name}={w} at {tc}")
+            if name == "breath":  # the breathing shape: its weight comes from the clip's keys, not a joint
+                continue
             side, _, joint = name.partition("_")
             if side not in ("flex", "ext") or joint not in flex:
                 wrong_side.append(f"{name}: not flex_/ext_ of a joint")

@@ -21,8 +21,10 @@ pub struct Asset {
     pub pose: Vec<Angles>,
     /// Baked clips (possibly none).
     pub animations: Vec<Animation>,
-    /// Corrective morph targets of the torso (smooth skin only; empty otherwise), two per rig joint in
-    /// rig order (see [`crate::corrective`]); their weights follow the pose via [`Asset::morph_weights`].
+    /// Morph targets of the torso (smooth skin only; empty otherwise): the correctives, two per rig
+    /// joint in rig order (see [`crate::corrective`]), then, when the last is named
+    /// [`breath::NAME`](crate::breath::NAME), the breathing shape. Their weights follow the pose (and
+    /// the animations' breathing weights) via [`Asset::morph_weights`].
     pub morphs: Vec<Morph>,
 }
 
@@ -45,19 +47,37 @@ impl Asset {
         }
         let skeleton = Skeleton::from_rig(&rig);
         let torso = TorsoMesh::build(&rig, &skeleton, mode);
-        let morphs = if mode == SkinMode::Smooth { corrective::build(&rig, &skeleton, &torso) } else { Vec::new() };
+        let mut morphs = if mode == SkinMode::Smooth { corrective::build(&rig, &skeleton, &torso) } else { Vec::new() };
+        if mode == SkinMode::Smooth {
+            morphs.extend(crate::breath::build(&rig, &skeleton, &torso));
+        }
         Ok(Asset { rig, skeleton, torso, pose: pose.to_vec(), animations: Vec::new(), morphs })
     }
 
-    /// The corrective morph weights of a pose (degrees, rig order), one per [`Asset::morphs`] entry;
-    /// empty when the asset has no morphs.
-    pub fn morph_weights(&self, pose: &[Angles]) -> Vec<f32> {
-        if self.morphs.is_empty() { Vec::new() } else { corrective::weights(&self.rig, pose) }
+    /// Whether the last morph is the breathing shape.
+    pub fn has_breath(&self) -> bool {
+        self.morphs.last().is_some_and(|m| m.name == crate::breath::NAME)
     }
 
-    /// The corrective morph weights of key `k` of `anim`, from its joint rotations.
+    /// The morph weights of a pose (degrees, rig order), one per [`Asset::morphs`] entry (the breathing
+    /// shape at 0: the built body); empty when the asset has no morphs.
+    pub fn morph_weights(&self, pose: &[Angles]) -> Vec<f32> {
+        self.weights_with(|| corrective::weights(&self.rig, pose), 0.0)
+    }
+
+    /// The morph weights of key `k` of `anim`: the correctives from its joint rotations, the breathing
+    /// shape from its breathing weight (0 when it has none).
     pub fn animation_morph_weights(&self, anim: &Animation, k: usize) -> Vec<f32> {
-        if self.morphs.is_empty() { Vec::new() } else { corrective::weights_of_rotations(&self.rig, anim.frame(k)) }
+        self.weights_with(|| corrective::weights_of_rotations(&self.rig, anim.frame(k)), anim.breath.get(k).copied().unwrap_or(0.0))
+    }
+
+    fn weights_with(&self, correctives: impl FnOnce() -> Vec<f32>, breath: f32) -> Vec<f32> {
+        let breathing = self.has_breath();
+        let mut w = if self.morphs.len() > usize::from(breathing) { correctives() } else { Vec::new() };
+        if breathing {
+            w.push(breath);
+        }
+        w
     }
 
     /// Checks everything a writer relies on (both writers call it before writing anything): the skeleton
@@ -171,5 +191,10 @@ fn check_animation(at: &FieldPath, anim: &Animation, n: usize, rig: &str, out: &
     }
     if let Some(k) = anim.targets.iter().position(|t| !t.is_finite()) {
         out.push(Problem::new(at.field("targets").index(k), Kind::NotFinite, "is not finite"));
+    }
+    if !anim.breath.is_empty() && anim.breath.len() != f {
+        out.push(Problem::new(at.field("breath"), Kind::Mismatch, format!("holds {} weights for {f} keys; give one per key or none", anim.breath.len())));
+    } else if let Some(k) = anim.breath.iter().position(|b| !(b.is_finite() && (0.0..=1.0).contains(b))) {
+        out.push(Problem::new(at.field("breath").index(k), Kind::OutOfRange, "must be a weight from 0 to 1"));
     }
 }

@@ -328,7 +328,7 @@ fn section(points: &[DVec3], tris: &[[u32; 3]], y: f64, arm: Option<&[[f64; 2]]>
 }
 
 /// Perimeter of the convex hull of 2-D points (Andrew's monotone chain).
-fn hull_perimeter(pts: &mut [(f64, f64)]) -> f64 {
+pub(crate) fn hull_perimeter(pts: &mut [(f64, f64)]) -> f64 {
     pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
     let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0);
     let mut hull: Vec<(f64, f64)> = Vec::new();

@@ -179,6 +179,11 @@ pub struct Key {
     pub interpolation: Option<Interpolation>,
     /// Moves applied in order.
     pub moves: Vec<Move>,
+    /// Weight of the breathing shape at this key, 0 (the built body, breathed out) to 1 (full
+    /// inspiration; see [`crate::breath`]), reached like the moves' goals. A key without it holds the
+    /// value before it; a clip where no key has it animates no breathing shape.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub breath: Option<f64>,
 }
 
 /// A clip as read from a file (see the module documentation for the format).
@@ -290,6 +295,12 @@ impl Clip {
             for (m, mv) in key.moves.iter().enumerate() {
                 mv.check_goal(&at.field("moves").index(m), &mut out);
             }
+            if let Some(b) = key.breath
+                && !(b.is_finite() && (0.0..=1.0).contains(&b))
+            {
+                let text = format!("{} must be a breathing-shape weight from 0 (breathed out) to 1 (full inspiration)", crate::show::short(b));
+                out.push(Problem::new(at.field("breath"), Kind::OutOfRange, text));
+            }
         }
         let last = self.keys.last().map(|k| k.time).unwrap_or(0.0);
         let short = crate::show::short;
@@ -344,7 +355,7 @@ impl Clip {
                     Err(e) => problems.extend(e.problems().iter().cloned()),
                 }
             }
-            keys.push(PlannedKey { time: key.time, interpolation: key.interpolation.unwrap_or(self.interpolation), moves });
+            keys.push(PlannedKey { time: key.time, interpolation: key.interpolation.unwrap_or(self.interpolation), moves, breath: key.breath });
         }
         Error::check(file, problems)?;
         Ok(Plan { name: self.name.clone(), file: file.to_string(), cycle: self.cycle(), keys })
@@ -409,6 +420,8 @@ pub struct PlannedKey {
     pub interpolation: Interpolation,
     /// Moves in order.
     pub moves: Vec<PlannedMove>,
+    /// Breathing-shape weight at this key (0..1), if the key sets one.
+    pub breath: Option<f64>,
 }
 
 /// A clip resolved against a rig: what [`run`] plays.
@@ -587,6 +600,8 @@ pub struct Frame<'a> {
     /// The whole spine's target sums at this frame, degrees; `sums(pose)` equals it within
     /// [`FRAME_TOLERANCE`].
     pub target: Angles,
+    /// The breathing-shape weight at this frame (0..1), `None` when no key of the clip sets one.
+    pub breath: Option<f64>,
 }
 
 /// Total length of a run, seconds.
@@ -613,12 +628,19 @@ pub fn run(rig: &Rig, plan: &Plan, fps: u32, length: Length, mut each: impl FnMu
     let mut ev = 0usize; // the next key event (key ev % nk of cycle ev / nk)
     let mut seg_t = 0.0; // when the way into event `ev` started
     let mut seg_start = range_sums(&plan.keys[0], &pose);
+    // The breathing weight: starts at the first value a key sets, eased like the moves towards the
+    // next key's value (held where a key sets none).
+    let first_breath = plan.keys.iter().find_map(|k| k.breath);
+    let mut breath = first_breath.unwrap_or(0.0);
+    let mut seg_breath = breath;
     for f in 0..count {
         let t = f as f64 / fps as f64;
         let mut target = sums(&pose);
         while time_of(ev) <= t + TIME_EPS {
             let key = &plan.keys[ev % nk];
             target = apply(rig, plan, key, &mut pose, &seg_start, 1.0, time_of(ev))?;
+            breath = key.breath.unwrap_or(breath);
+            seg_breath = breath;
             seg_t = time_of(ev);
             ev += 1;
             seg_start = range_sums(&plan.keys[ev % nk], &pose);
@@ -628,8 +650,9 @@ pub fn run(rig: &Rig, plan: &Plan, fps: u32, length: Length, mut each: impl FnMu
             let key = &plan.keys[ev % nk];
             let s = key.interpolation.ease((t - seg_t) / (te - seg_t));
             target = apply(rig, plan, key, &mut pose, &seg_start, s, t)?;
+            breath = seg_breath + s * (key.breath.unwrap_or(seg_breath) - seg_breath);
         }
-        each(Frame { index: f, count, time: t, pose: &pose, target })?;
+        each(Frame { index: f, count, time: t, pose: &pose, target, breath: first_breath.map(|_| breath) })?;
     }
     Ok(())
 }
@@ -702,6 +725,9 @@ pub struct Animation {
     pub rotations: Vec<Quat>,
     /// Number of rig joints per frame.
     pub joints: usize,
+    /// The breathing-shape weight per key (0..1, see [`crate::breath`]), or empty when the clip
+    /// animates no breathing.
+    pub breath: Vec<f32>,
 }
 
 impl Animation {
@@ -734,7 +760,8 @@ pub fn bake(rig: &Rig, clip: &Clip, fps: u32, length: Length, progress: &mut dyn
 pub fn bake_plan(rig: &Rig, plan: &Plan, fps: u32, length: Length, progress: &mut dyn FnMut(usize, usize)) -> Result<Animation> {
     let n = rig.joints.len();
     let count = check_run(plan, fps, length, &LengthOrigin::PLAIN)?.frames;
-    let mut anim = Animation { name: plan.name.clone(), fps, targets: Vec::with_capacity(count), rotations: Vec::with_capacity(count * n), joints: n };
+    let mut anim =
+        Animation { name: plan.name.clone(), fps, targets: Vec::with_capacity(count), rotations: Vec::with_capacity(count * n), joints: n, breath: Vec::new() };
     run(rig, plan, fps, length, |fr| {
         let base = anim.rotations.len();
         for (j, a) in fr.pose.iter().enumerate() {
@@ -745,6 +772,9 @@ pub fn bake_plan(rig: &Rig, plan: &Plan, fps: u32, length: Length, progress: &mu
             anim.rotations.push(q);
         }
         anim.targets.push(fr.target);
+        if let Some(b) = fr.breath {
+            anim.breath.push(b as f32);
+        }
         progress(fr.index + 1, fr.count);
         Ok(())
     })?;

@@ -2,8 +2,8 @@
 //! Human Spine and Torso", IEEE CG&A 11(2)) as a library.
 //!
 //! Data flow: [`rig`] (the spine database) → [`bend`](mod@bend) (the Bendspine solver) → [`pose`] (joint
-//! angles and forward kinematics) → [`torso`] (the skinned mesh) and [`corrective`] (its volume-preserving
-//! morph targets) → [`clip`] (keyed moves baked frame by frame) → [`asset`] (what writers read) →
+//! angles and forward kinematics) → [`torso`] (the skinned mesh), [`corrective`] (its volume-preserving
+//! morph targets) and [`breath`] (its breathing shape) → [`clip`] (keyed moves baked frame by frame) → [`asset`] (what writers read) →
 //! [`export`] (one writer per format, through [`io::write_atomic`]). [`trace`] draws site paths, [`batch`]
 //! runs many assets in parallel, [`report`] formats tables and [`error`] is the one error type. This
 //! library never sees argv; `main.rs` and `cli/` are a thin CLI over it. See ARCHITECTURE.md.
@@ -14,6 +14,7 @@ pub mod bend;
 pub mod bind;
 pub mod bind_gltf;
 pub mod body;
+pub mod breath;
 pub mod character;
 pub mod clip;
 pub mod corrective;

@@ -242,7 +242,7 @@ fn sweep(a: &Asset, name: &str, keys: usize, fps: u32, t: Angles) -> Animation {
         targets.push(r.sum);
         rotations.extend(cur.iter().map(|x| joint_rotation(*x).as_quat()));
     }
-    Animation { name: name.into(), fps, targets, rotations, joints: n }
+    Animation { name: name.into(), fps, targets, rotations, joints: n, breath: vec![] }
 }
 
 #[test]
@@ -418,7 +418,7 @@ fn ten_minutes_at_60_fps_streams() {
         let wobble = Quat::from_rotation_x((k as f32 * 0.01).sin() * 0.05);
         rotations.extend(rest.iter().map(|q| *q * wobble));
     }
-    a.animations.push(Animation { name: "long".into(), fps: 60, targets: vec![a.rig.rest_sums(); frames], rotations, joints: n });
+    a.animations.push(Animation { name: "long".into(), fps: 60, targets: vec![a.rig.rest_sums(); frames], rotations, joints: n, breath: vec![] });
     let mut c = Counter { n: 0, head: Vec::new() };
     write_glb(&mut c, &a).unwrap();
     let total = u32::from_le_bytes(c.head[8..12].try_into().unwrap()) as u64;
@@ -436,7 +436,7 @@ fn inconsistent_assets_are_errors_naming_the_field() {
     b.torso.joints[0] = [99, 0, 0, 0];
     assert!(write_glb(Vec::new(), &b).unwrap_err().to_string().contains("torso.joints[0][0]"));
     let mut b = a.clone();
-    b.animations.push(Animation { name: "empty".into(), fps: 30, targets: vec![], rotations: vec![], joints: b.rig.len() });
+    b.animations.push(Animation { name: "empty".into(), fps: 30, targets: vec![], rotations: vec![], joints: b.rig.len(), breath: vec![] });
     assert!(write_glb(Vec::new(), &b).unwrap_err().to_string().contains("no keys"));
     let mut b = a.clone();
     b.animations.push(Animation {
@@ -445,6 +445,7 @@ fn inconsistent_assets_are_errors_naming_the_field() {
         targets: vec![Angles::ZERO; 2],
         rotations: vec![DQuat::IDENTITY.as_quat(); 3],
         joints: b.rig.len(),
+        breath: vec![],
     });
     assert!(write_glb(Vec::new(), &b).unwrap_err().to_string().contains("short"));
 }
@@ -602,14 +603,15 @@ fn decode_sparse_morphs(doc: &gltf::Document, buffers: &[gltf::buffer::Data]) ->
 fn morph_targets_round_trip_sparse_with_names_weights_and_bounds() {
     let a = real_asset("male-95", spinerig::torso::SkinMode::Smooth, &["roll", "breathing"]);
     let n = a.rig.joints.len();
-    assert_eq!(a.morphs.len(), 2 * n);
+    assert_eq!(a.morphs.len(), 2 * n + 1);
     let (doc, buffers, _) = gltf::import_slice(glb(&a)).unwrap();
     let mesh = doc.meshes().next().unwrap();
     let prim = mesh.primitives().next().unwrap();
-    assert_eq!(prim.morph_targets().count(), 2 * n, "two targets per joint");
+    assert_eq!(prim.morph_targets().count(), 2 * n + 1, "two targets per joint and the breathing shape");
     let names: Vec<String> = a.morphs.iter().map(|m| m.name.clone()).collect();
     assert_eq!(names[0], format!("flex_{}", a.rig.joints[0].name));
     assert_eq!(names[1], format!("ext_{}", a.rig.joints[0].name));
+    assert_eq!(names[2 * n], "breath");
     assert_eq!(extras(mesh.extras())["targetNames"], serde_json::json!(names));
     // Static weights: the pose's.
     let w = a.morph_weights(&a.pose);
@@ -651,11 +653,12 @@ fn morph_targets_round_trip_sparse_with_names_weights_and_bounds() {
         let r = ch.reader(|b| Some(&buffers[b.index()]));
         let gltf::animation::util::ReadOutputs::MorphTargetWeights(mw) = r.read_outputs().unwrap() else { panic!("weights outputs") };
         let mw: Vec<f32> = mw.into_f32().collect();
-        assert_eq!(mw.len(), anim.frames() * 2 * n);
+        let m = a.morphs.len();
+        assert_eq!(mw.len(), anim.frames() * m);
         let mut moved = false;
         for k in 0..anim.frames() {
             let want = a.animation_morph_weights(anim, k);
-            assert_eq!(&mw[k * 2 * n..(k + 1) * 2 * n], want.as_slice(), "{}: key {k}", anim.name);
+            assert_eq!(&mw[k * m..(k + 1) * m], want.as_slice(), "{}: key {k}", anim.name);
             moved |= want.iter().any(|&x| x > 0.0);
         }
         assert!(moved, "{}: some key has a non-zero morph weight", anim.name);
@@ -776,7 +779,7 @@ fn inconsistent_morphs_are_errors_naming_the_field() {
         (Box::new(|a: &mut Asset| a.morphs[0].offsets[0].x = f32::NAN), "morphs[0]"),
         (
             Box::new(|a: &mut Asset| {
-                a.morphs.pop();
+                a.morphs.remove(0);
             }),
             "morphs",
         ),

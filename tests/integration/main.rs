@@ -5,6 +5,7 @@ mod bend;
 mod beyond;
 mod bindfile;
 mod body;
+mod breath;
 mod clip;
 mod common;
 mod gltf;

@@ -267,7 +267,7 @@ fn smooth_volume_at_the_extreme_poses() {
 fn smooth_asset_with_correctives_keeps_its_volume_at_the_extreme_poses() {
     for rig in all_rigs() {
         let asset = spinerig::asset::Asset::posed(rig.clone(), &rig.rest_pose(), SkinMode::Smooth).unwrap();
-        assert_eq!(asset.morphs.len(), 2 * rig.len(), "{}: two corrective shapes per joint", rig.name);
+        assert_eq!(asset.morphs.len(), 2 * rig.len() + 1, "{}: two corrective shapes per joint and the breathing shape", rig.name);
         let b = bind(&rig, &asset.skeleton);
         let v0 = torso::volume(&asset.torso.positions, &asset.torso.indices);
         let mut plain_worst: f64 = 0.0;

@@ -68,6 +68,7 @@ fn small_clip(rig: &Rig) -> Animation {
         targets: keys.iter().map(|k| sums(k)).collect(),
         rotations: keys.iter().flat_map(|k| k.iter().map(|a| joint_rotation(*a).as_quat()).collect::<Vec<Quat>>()).collect(),
         joints: rig.joints.len(),
+        breath: vec![],
     }
 }
 
