@@ -502,8 +502,8 @@ impl GltfFile {
     /// Adds a baked vertebral clip to a bound character: one LINEAR rotation channel per joint node,
     /// `extras.spinerig` as in every spinerig animation (fps, order, targets), and, on every mesh node
     /// whose mesh has the corrective morphs (`flex_<J>`/`ext_<J>` in `extras.targetNames`) and when
-    /// `correctives`, a `weights` channel driving them (the mesh's other morph targets keep their
-    /// default weights).
+    /// `correctives`, a `weights` channel driving them (a `breath` target follows the clip's breathing
+    /// weight; the mesh's other morph targets keep their default weights).
     pub fn add_vertebral(&mut self, rig: &Rig, anim: &Animation, correctives: bool) -> Result<()> {
         let (_, joints) = self.vertebral_nodes(rig)?;
         let frames = anim.frames();
@@ -539,7 +539,9 @@ impl GltfFile {
             let names: Vec<String> =
                 mesh["extras"]["targetNames"].as_array().map(|a| a.iter().map(|x| x.as_str().unwrap_or_default().to_string()).collect()).unwrap_or_default();
             let slot: Vec<Option<usize>> = names.iter().map(|n| wanted.iter().position(|w| w == n)).collect();
-            if slot.iter().all(Option::is_none) {
+            // The breathing shape (`breath`) follows the clip's breathing weight when it has one.
+            let breath = names.iter().position(|n| n == crate::breath::NAME).filter(|_| anim.breath.len() == frames);
+            if slot.iter().all(Option::is_none) && breath.is_none() {
                 continue;
             }
             let defaults: Vec<f32> = (0..names.len()).map(|t| mesh["weights"][t].as_f64().unwrap_or(0.0) as f32).collect();
@@ -547,7 +549,7 @@ impl GltfFile {
             for k in 0..frames {
                 let w = crate::corrective::weights_of_rotations(rig, anim.frame(k));
                 for (t, s) in slot.iter().enumerate() {
-                    out.push(s.map_or(defaults[t], |s| w[s]));
+                    out.push(if breath == Some(t) { anim.breath[k] } else { s.map_or(defaults[t], |s| w[s]) });
                 }
             }
             let v = push_view(&mut self.json, &mut self.bin, &f32_bytes(&out), None);
