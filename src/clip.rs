@@ -92,15 +92,42 @@ pub struct Move {
     /// Goal as degrees away from the range's rest sums.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub offset: Option<PartialAngles>,
+    /// Goal as a point a site is to reach: the range's sums of the [`crate::reach`] target, found when the
+    /// clip is planned (from the rest pose, every other joint at rest).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reach: Option<ReachGoal>,
 }
+
+/// A reach goal of a move: bring `site` (`head` or a joint) to `to` (world metres, as `trace` writes).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReachGoal {
+    /// `head` or a joint name or index.
+    pub site: String,
+    /// The point, world metres `[x, y, z]`.
+    pub to: [f64; 3],
+}
+
+/// How far, metres, a reach goal's site may end from its point before the move is an error.
+pub const REACH_TOLERANCE: f64 = 1e-3;
 
 impl Move {
     /// The JSON keys of a move: [`BendSpec::FIELDS`], then the goal's.
-    pub const FIELDS: [&'static str; 10] =
-        ["from", "to", "initiator", "resistor", "resistance", "zero_interp", "coupling", "coupled_limits", "target", "offset"];
+    pub const FIELDS: [&'static str; 11] =
+        ["from", "to", "initiator", "resistor", "resistance", "zero_interp", "coupling", "coupled_limits", "target", "offset", "reach"];
 
     /// Exactly one goal, naming at least one DOF, every value finite; `at` is the move's path.
     fn check_goal(&self, at: &FieldPath, out: &mut Vec<Problem>) {
+        if let Some(r) = &self.reach {
+            if self.target.is_some() || self.offset.is_some() {
+                let text = "is given together with `target` or `offset`; give one goal";
+                return out.push(Problem::new(at.field("reach"), Kind::Conflict, text));
+            }
+            if !r.to.iter().all(|v| v.is_finite()) {
+                out.push(Problem::new(at.field("reach").field("to"), Kind::NotFinite, "is not a finite point; give [x, y, z] in metres"));
+            }
+            return;
+        }
         let (field, goal) = match (&self.target, &self.offset) {
             (Some(_), Some(_)) => {
                 let text = "is given together with `target`; give one of them (offset from the rest sums, or absolute sums)";
@@ -150,6 +177,13 @@ impl<'de> Deserialize<'de> for Move {
             fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> std::result::Result<Move, A::Error> {
                 let mut mv = Move::default();
                 while let Some(key) = map.next_key::<String>()? {
+                    if key == "reach" {
+                        if mv.reach.is_some() {
+                            return Err(serde::de::Error::duplicate_field("reach"));
+                        }
+                        mv.reach = map.next_value()?;
+                        continue;
+                    }
                     let goal = match key.as_str() {
                         "target" => &mut mv.target,
                         "offset" => &mut mv.offset,
@@ -294,6 +328,10 @@ impl Clip {
             }
             for (m, mv) in key.moves.iter().enumerate() {
                 mv.check_goal(&at.field("moves").index(m), &mut out);
+                if mv.reach.is_some() && key.moves.len() > 1 {
+                    let text = "shares its key with other moves; a reach move bends the whole spine from the pose before its key, so give it a key of its own";
+                    out.push(Problem::new(at.field("moves").index(m).field("reach"), Kind::Conflict, text));
+                }
             }
             if let Some(b) = key.breath
                 && !(b.is_finite() && (0.0..=1.0).contains(&b))
@@ -351,6 +389,7 @@ impl Clip {
             for (m, mv) in key.moves.iter().enumerate() {
                 let at = FieldPath::root().field("keys").index(k).field("moves").index(m);
                 match mv.bend.resolve(rig, Angles::ZERO, file, &at) {
+                    Ok(params) if mv.reach.is_some() => moves.extend(plan_reach(rig, mv, params, &at, file, &mut problems)),
                     Ok(params) => moves.extend(plan_move(rig, key.time, mv, params, &at, &mut problems)),
                     Err(e) => problems.extend(e.problems().iter().cloned()),
                 }
@@ -397,7 +436,52 @@ fn plan_move(rig: &Rig, time: f64, mv: &Move, params: BendParams, at: &FieldPath
         }
         goal[d as usize] = Some(g.clamp(lo, hi));
     }
-    (problems.len() == before).then(|| PlannedMove { params, goal, field: at.field(field).as_str().to_string() })
+    (problems.len() == before).then(|| PlannedMove { params, goal, field: at.field(field).as_str().to_string(), reach: None })
+}
+
+/// A reach move resolved against `rig`: the range's sums of the target that brings the site to the
+/// point from the rest pose, or the problem when it cannot come within [`REACH_TOLERANCE`].
+fn plan_reach(rig: &Rig, mv: &Move, params: BendParams, at: &FieldPath, file: &str, problems: &mut Vec<Problem>) -> Option<PlannedMove> {
+    let goal = mv.reach.as_ref().expect("a reach move");
+    let to = glam::DVec3::from_array(goal.to);
+    let field = at.field("reach");
+    let r = match crate::reach::reach(rig, &rig.rest_pose(), &params, &goal.site, to, file) {
+        Ok(r) => r,
+        Err(e) => {
+            problems.extend(e.problems().iter().map(|p| p.clone().under(&field)));
+            return None;
+        }
+    };
+    if r.distance > REACH_TOLERANCE {
+        problems.push(Problem::new(
+            field.field("to"),
+            Kind::Unreachable,
+            format!(
+                "is out of reach: the closest {} comes is {:.1} mm away, at [{:.4}, {:.4}, {:.4}] m; move the point or widen the range",
+                r.site_name,
+                r.distance * 1000.0,
+                r.site.x,
+                r.site.y,
+                r.site.z
+            ),
+        ));
+        return None;
+    }
+    let (a, b) = params.range();
+    let range = sums(&r.bend.joints[a..=b]);
+    let reach = Some(PlannedReach { site: goal.site.clone(), to, target: r.target });
+    Some(PlannedMove { params, goal: range.to_array().map(Some), field: field.as_str().to_string(), reach })
+}
+
+/// A reach goal resolved against a rig: the site, the point and the target found from the rest pose.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlannedReach {
+    /// `head` or a joint name or index.
+    pub site: String,
+    /// The point, world metres.
+    pub to: glam::DVec3,
+    /// The whole spine's target that reaches the point from the rest pose, degrees.
+    pub target: Angles,
 }
 
 /// A move resolved against a rig.
@@ -409,6 +493,9 @@ pub struct PlannedMove {
     pub goal: [Option<f64>; 3],
     /// The goal's field in the clip file, e.g. `keys[2].moves[0].offset`.
     pub field: String,
+    /// For a reach move: the point, re-reached from the pose of the frame before the key (frames are
+    /// solved from the previous one, so the key's pose is not the rest pose's bend of `goal`).
+    pub reach: Option<PlannedReach>,
 }
 
 /// A key resolved against a rig.
@@ -627,7 +714,7 @@ pub fn run(rig: &Rig, plan: &Plan, fps: u32, length: Length, mut each: impl FnMu
     let mut pose = rig.rest_pose();
     let mut ev = 0usize; // the next key event (key ev % nk of cycle ev / nk)
     let mut seg_t = 0.0; // when the way into event `ev` started
-    let mut seg_start = range_sums(&plan.keys[0], &pose);
+    let mut seg_start = range_sums(rig, plan, &plan.keys[0], &pose)?;
     // The breathing weight: starts at the first value a key sets, eased like the moves towards the
     // next key's value (held where a key sets none).
     let first_breath = plan.keys.iter().find_map(|k| k.breath);
@@ -643,7 +730,7 @@ pub fn run(rig: &Rig, plan: &Plan, fps: u32, length: Length, mut each: impl FnMu
             seg_breath = breath;
             seg_t = time_of(ev);
             ev += 1;
-            seg_start = range_sums(&plan.keys[ev % nk], &pose);
+            seg_start = range_sums(rig, plan, &plan.keys[ev % nk], &pose)?;
         }
         let te = time_of(ev);
         if t > seg_t + TIME_EPS {
@@ -657,20 +744,44 @@ pub fn run(rig: &Rig, plan: &Plan, fps: u32, length: Length, mut each: impl FnMu
     Ok(())
 }
 
-/// Per move of `key`, the current sums of its range, degrees.
-fn range_sums(key: &PlannedKey, pose: &[Angles]) -> Vec<Angles> {
+/// Where a reach move's segment starts: the pose and the target that reaches the point from it.
+type ReachStart = Option<(Vec<Angles>, Angles)>;
+
+/// Per move of `key`, the current sums of its range (degrees) and, for a reach move, the pose and the
+/// target that brings its site to its point from that pose.
+fn range_sums(rig: &Rig, plan: &Plan, key: &PlannedKey, pose: &[Angles]) -> Result<Vec<(Angles, ReachStart)>> {
     key.moves
         .iter()
         .map(|m| {
             let (a, b) = m.params.range();
-            sums(&pose[a..=b])
+            let start = match &m.reach {
+                Some(r) => {
+                    let found = crate::reach::reach_from(rig, pose, &m.params, &r.site, r.to, Some(r.target), plan.file.as_str())?;
+                    if found.distance > REACH_TOLERANCE {
+                        return Err(Error::at(
+                            plan.file.as_str(),
+                            FieldPath::from(m.field.as_str()).field("to"),
+                            Kind::Unreachable,
+                            format!(
+                                "could not be reached from the pose before its key: the {} stops {:.1} mm from it on rig `{}`; move the point or widen the range",
+                                found.site_name,
+                                found.distance * 1000.0,
+                                rig.name
+                            ),
+                        ));
+                    }
+                    Some((pose.to_vec(), found.target))
+                }
+                None => None,
+            };
+            Ok((sums(&pose[a..=b]), start))
         })
         .collect()
 }
 
 /// Applies the moves of `key` at eased fraction `s` of the way from `start` (range sums at the start of
 /// the segment) to their goals; returns the whole spine's target after the last move.
-fn apply(rig: &Rig, plan: &Plan, key: &PlannedKey, pose: &mut Vec<Angles>, start: &[Angles], s: f64, t: f64) -> Result<Angles> {
+fn apply(rig: &Rig, plan: &Plan, key: &PlannedKey, pose: &mut Vec<Angles>, start: &[(Angles, ReachStart)], s: f64, t: f64) -> Result<Angles> {
     let mut target = sums(pose);
     for (m, mv) in key.moves.iter().enumerate() {
         let (a, b) = mv.params.range();
@@ -679,14 +790,24 @@ fn apply(rig: &Rig, plan: &Plan, key: &PlannedKey, pose: &mut Vec<Angles>, start
         let mut params = mv.params.clone();
         for d in Dof::ALL {
             let goal = match mv.goal[d as usize] {
-                Some(g) => start[m][d] + s * (g - start[m][d]),
+                Some(g) => start[m].0[d] + s * (g - start[m].0[d]),
                 None => range[d],
             };
             params.target[d] = whole[d] - range[d] + goal;
         }
         // With coupling, a move naming no axial goal lets the axial sum follow the coupling.
         params.ext.free_axial = params.ext.coupling && mv.goal[Dof::Axial as usize].is_none();
-        let r = bend(rig, pose, &params)?;
+        // A reach move bends from its segment's first pose towards the target found there, so that at
+        // its key the site is where the reach search put it.
+        let from: &[Angles] = match &start[m].1 {
+            Some((pose0, target)) => {
+                let t0 = sums(pose0);
+                params.target = Angles::from_fn(|d| t0[d] + s * (target[d] - t0[d]));
+                pose0
+            }
+            None => pose,
+        };
+        let r = bend(rig, from, &params)?;
         params.target = r.target;
         for d in Dof::ALL {
             if (r.sum[d] - params.target[d]).abs() > FRAME_TOLERANCE {
@@ -928,6 +1049,7 @@ mod tests {
     #[test]
     fn move_keys_are_the_bend_parameters_then_the_goal() {
         assert_eq!(Move::FIELDS[..8], BendSpec::FIELDS);
+        assert_eq!(Move::FIELDS[8..], ["target", "offset", "reach"]);
         let m: Move = serde_json::from_str(r#"{"from":"T1_T2","zero_interp":"NO","resistance":0.5,"offset":{"axial":3}}"#).unwrap();
         assert_eq!(m.bend.from.as_deref(), Some("T1_T2"));
         assert_eq!(m.bend.zero_interp, Some(false));

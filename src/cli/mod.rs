@@ -7,6 +7,7 @@ mod bind;
 mod body;
 mod common;
 mod pose;
+mod reach;
 mod retarget;
 mod rig;
 mod trace;
@@ -39,6 +40,8 @@ enum Command {
     Batch(batch::BatchCli),
     /// Put the vertebral chain into a skinned humanoid character (.glb) in place of its spine bones.
     Bind(bind::BindCli),
+    /// Find the Bendspine target that brings a site (head or a joint) closest to a point.
+    Reach(reach::ReachCli),
     /// Print the built body's measurements beside the rig's targets (ANSUR II landmarks).
     Body(body::BodyCli),
 }
@@ -54,6 +57,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Batch(c) => batch::run(c),
         Command::Body(c) => body::run(c),
         Command::Bind(c) => bind::run(c),
+        Command::Reach(c) => reach::run(c),
     };
     done.map_err(common::word_flags)
 }

@@ -10,6 +10,7 @@ mod clip;
 mod common;
 mod gltf;
 mod meshquality;
+mod reach;
 mod retarget;
 mod rigs;
 mod robust;

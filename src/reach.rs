@@ -1,0 +1,207 @@
+//! Reach: the Bendspine target (flexion, axial, lateral sums) that brings a site (`head` or a joint) as
+//! close as possible to a point. Bendspine keeps shaping the spine; reach only chooses the three sums,
+//! by a coarse grid over what the active range can reach and Levenberg–Marquardt from its best points
+//! (ARCHITECTURE.md, "Reach"). Points are world metres in the skeleton's frame (glTF axes, the floor at
+//! y = 0), as `trace` writes them.
+
+use glam::DVec3;
+
+use crate::bend::{BendParams, BendResult, bend};
+use crate::error::{Error, FieldPath, Kind, Problem, Result, Source};
+use crate::pose::Skeleton;
+use crate::rig::{Angles, Dof, Rig};
+
+/// Distance, metres, below which the search stops (a tenth of a millimetre).
+pub const REACH_STOP: f64 = 1e-4;
+
+/// Grid points per DOF of the first, coarse search.
+const GRID: usize = 7;
+
+/// Best grid points refined by Levenberg–Marquardt.
+const STARTS: usize = 4;
+
+/// The outcome of a reach.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reach {
+    /// Name of the site (`head` or the joint's name).
+    pub site_name: String,
+    /// The Bendspine target chosen, degrees.
+    pub target: Angles,
+    /// The bend of that target (its pose, sums and reached flags).
+    pub bend: BendResult,
+    /// Where the site ends, world metres.
+    pub site: DVec3,
+    /// The point asked for, world metres.
+    pub to: DVec3,
+    /// Distance left between the site and the point, metres.
+    pub distance: f64,
+    /// Bends evaluated by the search.
+    pub evaluations: usize,
+}
+
+/// The skeleton node of a site name: `head`, or a joint by name or index (`sacrum` never moves, so it is
+/// not a site one can reach with). The problem sits at the path `site`.
+pub fn site_node(rig: &Rig, skel: &Skeleton, name: &str) -> std::result::Result<(usize, String), Problem> {
+    if name.trim().eq_ignore_ascii_case("head") {
+        return Ok((skel.head(), "head".into()));
+    }
+    let j = rig.joint_index(name).map_err(|p| p.under(&FieldPath::from("site")))?;
+    Ok((skel.node_of_joint(j), rig.joints[j].name.clone()))
+}
+
+/// Finds the target that brings `site` (a site name, see [`site_node`]) closest to `to` for a bend of
+/// `rig` from `current` with `params` (its range, initiator, resistance, zero interpolation and
+/// extensions; its target is ignored). Errors name `source`'s `site` or `to` when they are unusable.
+pub fn reach(rig: &Rig, current: &[Angles], params: &BendParams, site: &str, to: DVec3, source: impl Into<Source>) -> Result<Reach> {
+    reach_from(rig, current, params, site, to, None, source)
+}
+
+/// [`reach`], trying `seed` (a target, degrees) first: when refining it alone comes within
+/// [`REACH_STOP`], the grid search is skipped.
+pub fn reach_from(rig: &Rig, current: &[Angles], params: &BendParams, site: &str, to: DVec3, seed: Option<Angles>, source: impl Into<Source>) -> Result<Reach> {
+    let source = source.into();
+    let skel = Skeleton::from_rig(rig);
+    let (node, site_name) = site_node(rig, &skel, site).map_err(|p| Error::Invalid { input: source.clone(), problems: vec![p] })?;
+    if !to.is_finite() {
+        return Err(Error::at(source, "to", Kind::NotFinite, "is not a finite point; give X,Y,Z in metres"));
+    }
+    let mut p = params.clone();
+    p.ext.free_axial = false;
+    p.target = crate::rig::sums(current);
+    p.validate(rig.len(), source.clone())?;
+    // The box of targets the active range can reach, per DOF.
+    let (a, b) = p.range();
+    let mut lo = [0.0; 3];
+    let mut hi = [0.0; 3];
+    for d in Dof::ALL {
+        for (i, j) in rig.joints.iter().enumerate() {
+            let [l, h] = if i >= a && i <= b { j.limits[d] } else { [current[i][d]; 2] };
+            lo[d as usize] += l;
+            hi[d as usize] += h;
+        }
+    }
+    let mut evals = 0usize;
+    let mut eval = |x: [f64; 3]| -> Result<(DVec3, BendResult)> {
+        evals += 1;
+        let mut q = p.clone();
+        q.target = Angles::from_array(x);
+        let r = bend(rig, current, &q)?;
+        let pos = skel.pose_world(&r.joints)[node].translation;
+        Ok((pos - to, r))
+    };
+    if let Some(seed) = seed {
+        let x0 = [0, 1, 2].map(|d| seed.to_array()[d].clamp(lo[d], hi[d]));
+        let (d, x) = refine(&mut eval, x0, lo, hi)?;
+        if d <= REACH_STOP {
+            let (res, r) = eval(x)?;
+            return Ok(Reach { site_name, target: Angles::from_array(x), site: res + to, to, distance: res.length(), bend: r, evaluations: evals });
+        }
+    }
+    // Coarse grid, keeping the best few.
+    let at = |d: usize, k: usize| if GRID > 1 { lo[d] + (hi[d] - lo[d]) * k as f64 / (GRID - 1) as f64 } else { lo[d] };
+    let mut seeds: Vec<(f64, [f64; 3])> = Vec::with_capacity(GRID * GRID * GRID + 1);
+    let now = crate::rig::sums(current).to_array();
+    let start = [0, 1, 2].map(|d| now[d].clamp(lo[d], hi[d]));
+    seeds.push((eval(start)?.0.length(), start));
+    for i in 0..GRID {
+        for j in 0..GRID {
+            for k in 0..GRID {
+                let x = [at(0, i), at(1, j), at(2, k)];
+                seeds.push((eval(x)?.0.length(), x));
+            }
+        }
+    }
+    seeds.sort_by(|u, v| u.0.total_cmp(&v.0));
+    let mut best = seeds[0];
+    for &(_, x0) in seeds.iter().take(STARTS) {
+        let (d, x) = refine(&mut eval, x0, lo, hi)?;
+        if d < best.0 {
+            best = (d, x);
+        }
+        if best.0 <= REACH_STOP {
+            break;
+        }
+    }
+    let (res, r) = eval(best.1)?;
+    Ok(Reach { site_name, target: Angles::from_array(best.1), site: res + to, to, distance: res.length(), bend: r, evaluations: evals })
+}
+
+/// Levenberg–Marquardt on the residual `site − to` over the box `[lo, hi]` (central differences),
+/// from `x`; returns the best distance and target found.
+fn refine(eval: &mut impl FnMut([f64; 3]) -> Result<(DVec3, BendResult)>, mut x: [f64; 3], lo: [f64; 3], hi: [f64; 3]) -> Result<(f64, [f64; 3])> {
+    let mut r = eval(x)?.0;
+    let mut lambda = 1e-3;
+    for _ in 0..80 {
+        if r.length() <= REACH_STOP {
+            break;
+        }
+        // Jacobian columns (metres per degree), one-sided at the box's faces.
+        let mut jac = [DVec3::ZERO; 3];
+        for d in 0..3 {
+            let span = hi[d] - lo[d];
+            if span <= 0.0 {
+                continue;
+            }
+            let h = 1e-4 * span.max(1.0);
+            let (mut up, mut dn) = (x, x);
+            up[d] = (x[d] + h).min(hi[d]);
+            dn[d] = (x[d] - h).max(lo[d]);
+            if up[d] - dn[d] <= 0.0 {
+                continue;
+            }
+            jac[d] = (eval(up)?.0 - eval(dn)?.0) / (up[d] - dn[d]);
+        }
+        // Normal equations (JᵀJ + λ·diag) δ = −Jᵀr.
+        let mut m = [[0.0; 3]; 3];
+        let mut g = [0.0; 3];
+        for i in 0..3 {
+            g[i] = -jac[i].dot(r);
+            for k in 0..3 {
+                m[i][k] = jac[i].dot(jac[k]);
+            }
+        }
+        let mut improved = false;
+        for _ in 0..12 {
+            let mut a = m;
+            for (i, row) in a.iter_mut().enumerate() {
+                row[i] += lambda * m[i][i].max(1e-12) + 1e-15;
+            }
+            let Some(delta) = solve3(a, g) else { break };
+            let y = [0, 1, 2].map(|d| (x[d] + delta[d]).clamp(lo[d], hi[d]));
+            let ry = eval(y)?.0;
+            if ry.length() < r.length() {
+                x = y;
+                r = ry;
+                lambda = (lambda / 3.0).max(1e-9);
+                improved = true;
+                break;
+            }
+            lambda *= 4.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    Ok((r.length(), x))
+}
+
+/// Solves the 3×3 system `a·x = b` (Cramer's rule); `None` when singular.
+fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |m: [[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(a);
+    if !d.is_finite() || d.abs() < 1e-300 {
+        return None;
+    }
+    let mut x = [0.0; 3];
+    for (c, xc) in x.iter_mut().enumerate() {
+        let mut m = a;
+        for r in 0..3 {
+            m[r][c] = b[r];
+        }
+        *xc = det(m) / d;
+    }
+    Some(x)
+}
