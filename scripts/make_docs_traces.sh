@@ -8,3 +8,7 @@ for clip in roll circle; do
   "$bin" trace "$clip" --site head --site C7_T1 --site T6_T7 --site T12_L1 -o "docs/$clip.svg"
 done
 "$bin" trace breathing --site head -o docs/breathing.svg
+# Beyond the paper (README): coupling, reach, the neck.
+"$bin" trace rigs/clips/side-bend-coupled.json --rig rigs/cervical-25.json --site head --site T12_L1 -o docs/side-bend-coupled.svg
+"$bin" trace rigs/clips/reach-forward.json --site head --site T6_T7 -o docs/reach-forward.svg
+"$bin" trace rigs/clips/nod.json --rig rigs/cervical-25.json -o docs/nod.svg

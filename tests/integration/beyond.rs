@@ -238,3 +238,37 @@ fn clip_moves_take_coupling_and_an_omitted_axial_goal_follows_it() {
     assert!((s.axial - a.targets[a.frames() - 1].axial).abs() < 0.01, "recorded targets are the sums");
     assert!(s.axial.abs() > 1.0, "the coupled twist is there");
 }
+
+#[test]
+fn neck_clips_nod_and_turn_on_the_cervical_rig_and_built_in_clips_play_on_it() {
+    use spinerig::clip::{BUILTIN_CLIPS, Clip, Length, bake, run};
+    use spinerig::pose::Skeleton;
+    let rig = cervical();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("rigs/clips");
+    let skel = Skeleton::from_rig(&rig);
+    let rest_head = skel.pose_world(&rig.rest_pose())[skel.head()].translation;
+    let nod = Clip::load(&root.join("nod.json")).unwrap().plan(&rig, "nod.json").unwrap();
+    let (mut forward, mut back) = (0.0f64, 0.0f64);
+    run(&rig, &nod, 30, Length::Cycles(1), |f| {
+        let dz = skel.pose_world(f.pose)[skel.head()].translation.z - rest_head.z;
+        forward = forward.max(dz);
+        back = back.min(dz);
+        Ok(())
+    })
+    .unwrap();
+    assert!(forward > 0.03 && back < -0.02, "the nod moves the head {forward} m forward and {back} m back");
+    let turn = Clip::load(&root.join("head-turn.json")).unwrap().plan(&rig, "head-turn.json").unwrap();
+    let c1 = rig.joints.iter().position(|j| j.name == "C1_C2").unwrap();
+    run(&rig, &turn, 10, Length::Cycles(1), |f| {
+        if (f.time - 1.2).abs() < 1e-9 {
+            let neck: f64 = f.pose[..8].iter().map(|a| a.axial).sum();
+            assert!((neck - 60.0).abs() < 1e-6, "neck axial {neck}");
+            assert!(f.pose.iter().all(|a| a.axial <= f.pose[c1].axial), "C1_C2 turns most");
+        }
+        Ok(())
+    })
+    .unwrap();
+    for name in BUILTIN_CLIPS {
+        bake(&rig, &Clip::builtin(name).unwrap(), 15, Length::Cycles(1), &mut |_, _| {}).unwrap();
+    }
+}
