@@ -554,7 +554,7 @@ pub fn bind_file(doc: &GltfFile, rig: &Rig, opts: &FileBindOptions) -> Result<(G
     let mut correctives = 0;
     if opts.correctives {
         let skinned = placed.skin(&character.mesh);
-        let morphs = crate::corrective::build(&rig_s, &placed.skeleton, &skinned);
+        let morphs = correctives_for(&rig_s, &placed.skeleton, &skinned, &placed.spine_weight);
         correctives = morphs.len();
         add_morphs(&mut out, &prims, &morphs, unturn);
     }
@@ -895,6 +895,9 @@ pub struct BoundCharacter {
     pub skeleton: Skeleton,
     /// Every skinned primitive merged, world space, weights on the chain's nodes.
     pub mesh: TorsoMesh,
+    /// Per vertex, the share of its weight on the chain's own nodes (what followed the spine bones
+    /// before binding), 0..=1.
+    pub chain_share: Vec<f64>,
 }
 
 /// Reads the chain and the mesh of a character bound with [`bind_file`]. Errors name the first chain
@@ -947,6 +950,7 @@ pub fn read_bound(doc: &GltfFile, rig: &Rig) -> Result<BoundCharacter> {
         .map(|s| s.iter().map(|x| x["joints"].as_array().map(|j| j.iter().map(|v| v.as_u64().unwrap_or(0) as usize).collect()).unwrap_or_default()).collect())
         .unwrap_or_default();
     let mut mesh = TorsoMesh { positions: vec![], normals: vec![], uvs: vec![], indices: vec![], joints: vec![], weights: vec![] };
+    let mut chain_share = Vec::new();
     for p in &prims {
         let base = mesh.positions.len() as u32;
         mesh.indices.extend(p.indices.iter().map(|i| i + base));
@@ -954,11 +958,17 @@ pub fn read_bound(doc: &GltfFile, rig: &Rig) -> Result<BoundCharacter> {
             mesh.positions.push(p.world[v].as_vec3());
             mesh.normals.push(p.normals[v].as_vec3());
             let mut inf: Vec<(usize, f32)> = Vec::new();
+            let (mut on_chain, mut all) = (0.0f64, 0.0f64);
             for s in 0..p.sets.len() {
                 for k in 0..4 {
                     let w = p.weights[s][v][k];
                     if w > 0.0 {
-                        let c = anchor(skins[p.skin][p.joints[s][v][k] as usize]);
+                        let node = skins[p.skin][p.joints[s][v][k] as usize];
+                        all += f64::from(w);
+                        if node_of_chain.contains_key(&node) {
+                            on_chain += f64::from(w);
+                        }
+                        let c = anchor(node);
                         match inf.iter_mut().find(|x| x.0 == c) {
                             Some(x) => x.1 += w,
                             None => inf.push((c, w)),
@@ -979,12 +989,13 @@ pub fn read_bound(doc: &GltfFile, rig: &Rig) -> Result<BoundCharacter> {
             }
             mesh.joints.push(j);
             mesh.weights.push(w);
+            chain_share.push(if all > 0.0 { on_chain / all } else { 0.0 });
         }
     }
     if mesh.positions.is_empty() {
         return Err(bad(src, "meshes", "has no skinned primitive; bind the character with spinerig bind"));
     }
-    Ok(BoundCharacter { skeleton: skel, mesh })
+    Ok(BoundCharacter { skeleton: skel, mesh, chain_share })
 }
 
 /// Whether the file's meshes carry the corrective morphs of `rig` (`flex_<J>` in `extras.targetNames`).
@@ -1000,7 +1011,7 @@ pub fn add_correctives(doc: &mut GltfFile, rig: &Rig) -> Result<usize> {
         return Ok(0);
     }
     let bound = read_bound(doc, rig)?;
-    let morphs = crate::corrective::build(rig, &bound.skeleton, &bound.mesh);
+    let morphs = correctives_for(rig, &bound.skeleton, &bound.mesh, &bound.chain_share);
     let world = doc.tree.world_rest();
     let prims = read_prims(doc, &world)?;
     add_morphs(doc, &prims, &morphs, DAffine3::IDENTITY);
@@ -1019,6 +1030,19 @@ pub fn asset_of(
     correctives: bool,
 ) -> Result<crate::asset::Asset> {
     let bound = read_bound(doc, rig)?;
-    let morphs = if correctives { crate::corrective::build(rig, &bound.skeleton, &bound.mesh) } else { Vec::new() };
+    let morphs = if correctives { correctives_for(rig, &bound.skeleton, &bound.mesh, &bound.chain_share) } else { Vec::new() };
     Ok(crate::asset::Asset { rig: rig.clone(), skeleton: bound.skeleton, torso: bound.mesh, pose: pose.to_vec(), animations, morphs })
+}
+
+/// [`crate::corrective::build`] on a character's chain-skinned mesh, each offset scaled by the share of
+/// its vertex that follows the spine (`share`, 0..=1): arms, legs and head, which hang off the chain,
+/// keep their shape; only the torso swells.
+fn correctives_for(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh, share: &[f64]) -> Vec<crate::corrective::Morph> {
+    let mut morphs = crate::corrective::build(rig, skel, mesh);
+    for m in &mut morphs {
+        for (k, &v) in m.indices.iter().enumerate() {
+            m.offsets[k] *= share.get(v as usize).copied().unwrap_or(0.0) as f32;
+        }
+    }
+    morphs
 }
