@@ -531,14 +531,14 @@ impl GltfFile {
         // Corrective morph weights.
         let wanted: Vec<String> = rig.joints.iter().flat_map(|j| [format!("flex_{}", j.name), format!("ext_{}", j.name)]).collect();
         let nodes = self.json["nodes"].as_array().cloned().unwrap_or_default();
-        for (ni, node) in nodes.iter().enumerate().filter(|_| correctives) {
+        for (ni, node) in nodes.iter().enumerate() {
             let Some(mi) = node["mesh"].as_u64().map(|x| x as usize) else {
                 continue;
             };
             let mesh = &self.json["meshes"][mi];
             let names: Vec<String> =
                 mesh["extras"]["targetNames"].as_array().map(|a| a.iter().map(|x| x.as_str().unwrap_or_default().to_string()).collect()).unwrap_or_default();
-            let slot: Vec<Option<usize>> = names.iter().map(|n| wanted.iter().position(|w| w == n)).collect();
+            let slot: Vec<Option<usize>> = names.iter().map(|n| wanted.iter().position(|w| w == n).filter(|_| correctives)).collect();
             // The breathing shape (`breath`) follows the clip's breathing weight when it has one.
             let breath = names.iter().position(|n| n == crate::breath::NAME).filter(|_| anim.breath.len() == frames);
             if slot.iter().all(Option::is_none) && breath.is_none() {
