@@ -135,6 +135,12 @@ pub struct Manifest {
     /// `smooth` (default) or `slices`.
     #[serde(default)]
     pub skin: Option<String>,
+    /// `on` or `off` (default): lateral/axial coupling in every clip move (as `bake --coupling`).
+    #[serde(default)]
+    pub coupling: Option<String>,
+    /// `on` or `off` (default): posture-dependent limits in every clip move (as `bake --coupled-limits`).
+    #[serde(default)]
+    pub coupled_limits: Option<String>,
     /// Explicit jobs.
     #[serde(default)]
     pub entries: Vec<Entry>,
@@ -166,6 +172,8 @@ pub struct Settings {
     pub length: Length,
     /// Skinning mode.
     pub skin: SkinMode,
+    /// Coupling and posture-dependent limits set for every clip move (unset: each move's own).
+    pub extensions: crate::bend::ExtensionSpec,
 }
 
 /// A 1-based shard `index` of `count`.
@@ -273,7 +281,12 @@ impl Manifest {
             Some("slices") => SkinMode::Slices,
             Some(other) => return Err(Error::invalid(file, "skin", format!("`{other}` is not `smooth` or `slices`"))),
         };
-        Ok(Settings { fps, length, skin })
+        let switch = |field: &str, v: &Option<String>| -> Result<Option<bool>> {
+            v.as_deref().map(|t| crate::bend::parse_yes_no(t).map_err(|_| Error::invalid(file, field, format!("`{t}` is not `on` or `off`")))).transpose()
+        };
+        let extensions =
+            crate::bend::ExtensionSpec { coupling: switch("coupling", &self.coupling)?, coupled_limits: switch("coupled_limits", &self.coupled_limits)? };
+        Ok(Settings { fps, length, skin, extensions })
     }
 
     /// Expands the matrix and the entries into jobs, in a fixed order; checks names, formats,
@@ -434,7 +447,8 @@ pub fn run_job(job: &Job, settings: &Settings, dir: &Path) -> Result<u64> {
     let mut sizes = Vec::with_capacity(job.clips.len());
     for c in &job.clips {
         let label = clip::source_label(c);
-        let plan = Clip::resolve(c)?.plan(&rig, &label)?;
+        let mut plan = Clip::resolve(c)?.plan(&rig, &label)?;
+        settings.extensions.apply_to(&mut plan);
         if plans.iter().any(|p: &clip::Plan| p.name == plan.name) {
             return Err(Error::invalid(
                 label,

@@ -140,3 +140,24 @@ fn weights_cross_statures_and_widen_the_body() {
     assert!(heavy_w > light_w * 1.05, "{light_w} vs {heavy_w}");
     assert!((heavy_h - light_h).abs() < 0.02 * light_h, "{light_h} vs {heavy_h}");
 }
+
+#[test]
+fn manifest_coupling_switches_every_clip_move_and_off_is_byte_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let clip = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("rigs/clips/side-bend-coupled.json");
+    let c = clip.to_str().unwrap();
+    let plain = write(dir.path(), "p.json", &format!(r#"{{"rigs": ["adult-average"], "clips": ["{c}", "circle"], "fps": 5}}"#));
+    let off = write(dir.path(), "o.json", &format!(r#"{{"rigs": ["adult-average"], "clips": ["{c}", "circle"], "fps": 5, "coupling": "off"}}"#));
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    run_ok(&["batch", &plain, "-o", a.to_str().unwrap(), "--quiet"]);
+    run_ok(&["batch", &off, "-o", b.to_str().unwrap(), "--quiet"]);
+    let names = listing(&a);
+    assert_eq!(names, listing(&b));
+    let circle = names.iter().find(|n| n.contains("circle")).unwrap();
+    assert!(std::fs::read(a.join(circle)).unwrap() == std::fs::read(b.join(circle)).unwrap(), "circle changed with coupling off");
+    let side = names.iter().find(|n| n.contains("side-bend")).unwrap();
+    assert!(std::fs::read(a.join(side)).unwrap() != std::fs::read(b.join(side)).unwrap(), "the clip's own coupling is overridden by the manifest's off");
+    let bad = write(dir.path(), "x.json", r#"{"rigs": ["adult-average"], "clips": ["circle"], "coupling": "maybe"}"#);
+    let out = run(&["batch", &bad, "-o", dir.path().join("x").to_str().unwrap(), "--quiet"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("coupling"));
+}
