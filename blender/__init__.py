@@ -52,8 +52,11 @@ class RigData:
         spec = arm.get("spinerig_rig", "adult-average")
         self.spec = spec
         self.rig = spinerig.rig(spec)
-        skel = spinerig.skeleton(spec)
         self.joints = [j["name"] for j in self.rig["joints"]]
+        # The whole figure's chain is placed inside its body (another sacrum tilt than the bare chain's):
+        # an armature with bones besides the chain is the figure's.
+        extra = any(b.name not in self.joints and b.name != "sacrum" for b in arm.data.bones)
+        skel = spinerig.skeleton(spec, body="figure" if extra else "torso")
         self.rest = {j["name"]: (j["rest"]["flexion"], j["rest"]["axial"], j["rest"]["lateral"]) for j in self.rig["joints"]}
         self.limits = {j["name"]: j["limits"] for j in self.rig["joints"]}
         node = {n: i for i, n in enumerate(skel["names"])}

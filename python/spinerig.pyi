@@ -101,11 +101,12 @@ def bake(
     cycles: int | None = None,
     duration: float | None = None,
     skin: str = "smooth",
+    body: str = "figure",
 ) -> list[str]:
     """Bake clips (built-in names or clip files; one animation each) and write the animated asset.
 
     As ``spinerig bake``: ``fps`` (default: the clip's, else 30), ``cycles`` or ``duration`` (seconds),
-    ``skin`` ``"smooth"`` or ``"slices"``; the format follows each output's extension (.glb, .gltf,
+    ``skin`` ``"smooth"`` or ``"slices"``, ``body`` ``"figure"`` (the whole body) or ``"torso"``; the format follows each output's extension (.glb, .gltf,
     .usda). Returns the paths written.
     """
 
@@ -122,9 +123,11 @@ def pose(
     resistance: float | None = None,
     zero_interp: bool = True,
     skin: str = "smooth",
+    body: str = "figure",
 ) -> list[str]:
-    """Write the posed, rigged torso asset, as ``spinerig pose``: bent towards ``target`` with the
-    :func:`bend` options, or the ``current`` (default: rest) pose when ``target`` is None."""
+    """Write the posed, rigged asset, as ``spinerig pose``: bent towards ``target`` with the
+    :func:`bend` options, or the ``current`` (default: rest) pose when ``target`` is None; ``body``
+    ``"figure"`` (the whole body, the default) or ``"torso"``."""
 
 def play(
     clip: str | PathLike[str],
@@ -143,7 +146,8 @@ def corrective_weights(joints: PoseLike, rig: RigLike | None = "adult-average") 
 def pose_mapping(angles: Sequence[Sequence[float]], rig: RigLike | None = "adult-average") -> dict[str, Any]:
     """Name a list of (F, A, L) triples (rig order) as a pose mapping ``{"joints": [...]}``."""
 
-def skeleton(rig: RigLike | None = "adult-average") -> dict[str, Any]:
+def skeleton(rig: RigLike | None = "adult-average", body: str = "torso") -> dict[str, Any]:
     """The rig's skeleton in the glTF frame (+Y up, metres): node ``names`` (``sacrum``, the joints bottom
-    to top, ``head``), ``parents``, ``offsets``, ``rest_rotations`` (local, [w, x, y, z]), ``rest_world``
-    (world rotations) and ``rest_positions`` (world), all in the rest pose."""
+    to top, ``head``, then for ``body="figure"`` the figure's neck, skull and limb bones), ``parents``,
+    ``offsets``, ``rest_rotations`` (local, [w, x, y, z]), ``rest_world`` (world rotations) and
+    ``rest_positions`` (world), all in the rest pose of the assets of that body."""

@@ -97,9 +97,9 @@ def main(argv):
     glb = os.path.join(outdir, "addon_male-95.glb")
     spinerig.bake(list(spinerig.BUILTIN_CLIPS), glb, rig="male-95", fps=30)
     doc, names, parents, rest_w = gltf_rest(glb)
-    joints = [n for n in names if parents[n] is not None]
     rig = spinerig.rig("male-95")
     lim = {j["name"]: j["limits"] for j in rig["joints"]}
+    joints = [n for n in names if n in lim]  # the vertebral joints (the figure's other bones are not the rig's)
 
     # set-up for animators
     bones = arm.data.bones
@@ -300,8 +300,8 @@ def check_usd_clips(outdir, spinerig):
     clips = sorted(c.name for c in arm.spinerig_clips)
     check(clips == sorted(spinerig.BUILTIN_CLIPS), "the .usda import lists every clip (Blender's importer alone reads only the bound one)", str(clips))
     rest_f = rest_frames(arm, [b.name for b in arm.data.bones])
-    skel = spinerig.skeleton("female-5")
-    names = skel["names"][:-1]
+    skel = spinerig.skeleton("female-5", body="figure")  # the default asset's skeleton
+    names = [n for n in skel["names"] if n != "head"]
     parents = {n: (skel["names"][p] if p is not None else None) for n, p in zip(skel["names"], skel["parents"])}
     rest_w = {}
     for n, q in zip(skel["names"], skel["rest_world"]):
@@ -310,7 +310,8 @@ def check_usd_clips(outdir, spinerig):
             [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
             [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
             [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-    joints = [n for n in names if parents[n] is not None]
+    rig_joints = {j["name"] for j in spinerig.rig("female-5")["joints"]}
+    joints = [n for n in names if n in rig_joints]
     for i, c in enumerate(arm.spinerig_clips):
         arm.spinerig_clip_index = i
         p = spinerig.play(c.name, "female-5")

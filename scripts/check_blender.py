@@ -52,11 +52,17 @@ import sys
 import urllib.parse
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from checklib import boundary_loops, check, finish, quat_to_mat, self_test, volume, yxz_angles  # noqa: E402
+from checklib import boundary_loops, check, finish, quat_to_mat, self_test, volume, weld, yxz_angles  # noqa: E402
 
 TOL_SUM = 0.01  # degrees
 TOL_POS = 1e-4  # metres
 TOL_VOLUME = 0.05  # relative
+JOINT = re.compile(r"[CTLS]\d+_[CTLS]\d+")  # a vertebral joint's name; other bones are the figure's
+
+
+def is_joint(name):
+    """Whether a bone is a vertebral joint (not `sacrum`, not a limb, neck or head bone of the figure)."""
+    return bool(JOINT.fullmatch(name))
 
 try:
     import numpy as np
@@ -227,6 +233,10 @@ def mesh_topology(obj):
     tri = np.empty(len(me.loop_triangles) * 3, dtype=np.int64)
     me.loop_triangles.foreach_get("vertices", tri)
     tri = tri.reshape(-1, 3)
+    if me.uv_layers:  # split at UV seams (glTF vertices): weld by position
+        co = np.empty(len(me.vertices) * 3)
+        me.vertices.foreach_get("co", co)
+        tri = weld(co.reshape(-1, 3), tri)
     loops, bad = boundary_loops(tri)
     return tri, loops, bad
 
@@ -315,12 +325,32 @@ def sums_over_keys(tag, what, arm, names, parents, rest_w, rest_f, frames, targe
     for fr, target in zip(frames, targets):
         set_frame(fr)
         loc = gltf_locals(arm, names, parents, rest_w, rest_f)
-        total = sum(yxz_angles(loc[n]) for n in names if n != "sacrum")
+        total = sum(yxz_angles(loc[n]) for n in names if is_joint(n))
         e = float(np.max(np.abs(total - target)))
         if e >= worst:
             worst, at = e, fr
     check(worst <= TOL_SUM, f"{tag}: {what}: joint rotations sum to the targets at all {len(frames)} keys (≤ {TOL_SUM}°)",
           f"worst {worst:.2e}° at frame {at}")
+
+
+def check_bone_weights(tag, mesh, bones):
+    """Every further bone of the figure (limbs, neck, skull) moves skin: its vertex group holds vertices
+    with weight > 0, and every vertex's weights sum to 1."""
+    groups = {g.index: g.name for g in mesh.vertex_groups}
+    count = {b: 0 for b in bones}
+    worst = 0.0
+    for v in mesh.data.vertices:
+        total = 0.0
+        for g in v.groups:
+            total += g.weight
+            name = groups.get(g.group)
+            if name in count and g.weight > 0.0:
+                count[name] += 1
+        worst = max(worst, abs(total - 1.0))
+    empty = [b for b, c in count.items() if c == 0]
+    check(not empty, f"{tag}: each of the {len(bones)} further bones carries skin (a non-empty vertex group)", f"empty {empty}" if empty else
+          f"fewest {min(count.values())} vertices ({min(count, key=count.get)})")
+    check(worst <= 1e-3, f"{tag}: every vertex's weights sum to 1 (≤ 1e-3)", f"worst {worst:.1e}")
 
 
 def rest_frames(arm, names):
@@ -373,16 +403,20 @@ def check_gltf(path, usd_out):
     if arm is None:
         return
     bones = set(arm.data.bones.keys())
-    layout = names[0] == "sacrum" and all(re.fullmatch(r"[CTLS]\d+_[CTLS]\d+", n) for n in names[1:])
-    check(layout and bones == set(names), f"{tag}: bones are sacrum and the {len(names) - 1} rig joints",
-          f"extra {sorted(bones - set(names))}, missing {sorted(set(names) - bones)}" if bones != set(names) else "")
+    joints = [n for n in names if is_joint(n)]
+    others = names[1 + len(joints):]
+    layout = names[0] == "sacrum" and names[1:1 + len(joints)] == joints and not any(is_joint(n) for n in others)
+    check(layout and bones == set(names), f"{tag}: bones are sacrum, the {len(joints)} rig joints and {len(others)} further bones",
+          f"extra {sorted(bones - set(names))}, missing {sorted(set(names) - bones)}" if bones != set(names) else ", ".join(others[:6]))
     if bones != set(names):
         return
-    no_props = [n for n in names[1:] if not ("limits" in arm.data.bones[n] or "limits" in arm.pose.bones[n])
+    no_props = [n for n in joints if not ("limits" in arm.data.bones[n] or "limits" in arm.pose.bones[n])
                 or not ("rest" in arm.data.bones[n] or "rest" in arm.pose.bones[n])]
     check(not no_props, f"{tag}: every joint bone has `limits` and `rest` custom properties", f"missing on {no_props[:4]}")
     meshes = skinned_meshes(arm)
     check(len(meshes) == 1, f"{tag}: exactly one mesh skinned to the armature", f"{len(meshes)} found")
+    if meshes and others:
+        check_bone_weights(tag, meshes[0], others)
     check_positions(tag, arm, names, rest_pos)
     rest_f = rest_frames(arm, names)
     actions = list(bpy.data.actions)
@@ -446,15 +480,15 @@ def check_gltf(path, usd_out):
     else:
         check(not actions, f"{tag}: static pose: no action", f"{len(actions)} actions")
         want = {}
-        for j in skin["joints"][1:]:
+        for j in [j for j in skin["joints"] if is_joint(nodes[j]["name"])]:
             q = nodes[j].get("rotation", [0, 0, 0, 1])
             want[nodes[j]["name"]] = yxz_angles(quat_to_mat(q[3], q[0], q[1], q[2]))
         loc = gltf_locals(arm, names, parents, rest_w, rest_f)
-        worst = max(float(np.max(np.abs(yxz_angles(loc[n]) - want[n]))) for n in names[1:])
+        worst = max(float(np.max(np.abs(yxz_angles(loc[n]) - want[n]))) for n in joints)
         check(worst <= TOL_SUM, f"{tag}: static pose: every joint's angles equal its node's rotation (≤ {TOL_SUM}°)", f"worst {worst:.2e}°")
-        total = sum(yxz_angles(loc[n]) for n in names[1:])
+        total = sum(yxz_angles(loc[n]) for n in joints)
         rec = doc.get("scenes", [{}])[0].get("extras", {}).get("sums") if doc.get("scenes") else None
-        rec = rec or sum(want[n] for n in names[1:])
+        rec = rec or sum(want[n] for n in joints)
         rec = np.array([rec["flexion"], rec["axial"], rec["lateral"]]) if isinstance(rec, dict) else np.array(rec)
         e = float(np.max(np.abs(total - rec)))
         check(e <= TOL_SUM, f"{tag}: static pose: joint rotations sum to the recorded sums (≤ {TOL_SUM}°)", f"error {e:.2e}°")
@@ -500,7 +534,7 @@ def check_usda(path):
     actions = list(bpy.data.actions)
     if None in targets:  # static pose: Blender may or may not make a one-key action; the pose must match
         loc = gltf_locals(arm, names, parents, rest_w, rest_f)
-        total = sum(yxz_angles(loc[n]) for n in names if n != "sacrum")
+        total = sum(yxz_angles(loc[n]) for n in names if is_joint(n))
         e = float(np.max(np.abs(total - targets[None])))
         check(e <= TOL_SUM, f"{tag}: static pose: joint rotations sum to spinerig:target (≤ {TOL_SUM}°)", f"error {e:.2e}°")
         return

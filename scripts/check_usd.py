@@ -46,16 +46,23 @@ Prints one line per check and `N passed, M failed`; exits 1 on any failure (a mi
 import argparse
 import math
 import os
+import re
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from checklib import boundary_loops, check, finish, quat_to_mat, rot, self_test, volume, yxz_angles  # noqa: E402
+from checklib import boundary_loops, check, finish, quat_to_mat, rot, self_test, volume, weld, yxz_angles  # noqa: E402
 
 TOL_SUM = 0.01  # degrees, spinerig's own stages
 TOL_ROUNDTRIP = 0.05  # degrees, after Blender
 TOL_POS = 1e-4  # metres
 TOL_VOLUME = 0.05  # relative
 TOL_WEIGHT = 1e-4  # blend-shape weights (written with 6 decimals)
+JOINT = re.compile(r"[CTLS]\d+_[CTLS]\d+")  # a vertebral joint's name; other joints are the figure's bones
+
+
+def is_joint(path):
+    """Whether a joint path (or name) ends in a vertebral joint (not `sacrum`, not a limb, neck or head bone)."""
+    return bool(JOINT.fullmatch(str(path).split("/")[-1]))
 
 try:
     import numpy as np
@@ -144,6 +151,8 @@ def mesh_topology(mesh):
     if mesh.GetOrientationAttr().Get() == "leftHanded":
         tri = [(a, c, b) for a, b, c in tri]
     tri = np.array(tri, dtype=np.int64)
+    if UsdGeom.PrimvarsAPI(mesh.GetPrim()).HasPrimvar("st"):  # split at UV seams: weld by position
+        tri = weld(np.array(mesh.GetPointsAttr().Get(), dtype=float), tri)
     loops, _ = boundary_loops(tri)
     return tri, loops
 
@@ -197,9 +206,15 @@ def check_spinerig(path):
     check(len(targets) == 1 and targets[0].HasJointInfluences(), f"{tag}: one skinned mesh",
           ", ".join(str(t.GetPrim().GetPath()) for t in targets))
     joints = [str(j) for j in skel.GetJointsAttr().Get()]
-    chain_ok = len(joints) >= 3 and joints[0] == "sacrum" and all(
-        joints[i].rsplit("/", 1)[0] == joints[i - 1] for i in range(1, len(joints)))
-    check(chain_ok, f"{tag}: joints form the chain sacrum/<bottom joint>/... ({len(joints)} joints)", ", ".join(joints[:3]) + ", ...")
+    vert = [j for j in joints if is_joint(j)]
+    chain_ok = len(vert) >= 2 and joints[0] == "sacrum" and joints[1:1 + len(vert)] == vert and all(
+        joints[i].rsplit("/", 1)[0] == joints[i - 1] for i in range(1, 1 + len(vert)))
+    check(chain_ok, f"{tag}: joints form the chain sacrum/<bottom joint>/... ({len(vert)} vertebral joints)", ", ".join(joints[:3]) + ", ...")
+    others = joints[1 + len(vert):]
+    if others:  # the figure's neck, skull and limb bones: after the chain, each under a joint listed before it
+        ok = all(not is_joint(o) and o.rsplit("/", 1)[0] in joints[:1 + len(vert) + k] for k, o in enumerate(others))
+        check(ok, f"{tag}: {len(others)} further bones hang from joints listed before them (neck, skull, limbs)",
+              ", ".join(o.split("/")[-1] for o in others[:6]) + ", ...")
     check(len(skel.GetRestTransformsAttr().Get() or []) == len(joints) == len(skel.GetBindTransformsAttr().Get() or []),
           f"{tag}: restTransforms and bindTransforms cover all {len(joints)} joints")
     bind_ok = all(Gf.IsClose(a, b, 1e-6) for a, b in zip(
@@ -250,7 +265,7 @@ def check_animation(tag, stage, skel, q, targets, prim):
             and target_attr.Get() == target_attr.Get(target_attr.GetTimeSamples()[0])
         check(same, f"{tag}: static pose: default rotations and target equal their single time sample")
     ajoints = [str(j) for j in anim.GetJointsAttr().Get()]
-    rig_idx = [i for i, j in enumerate(ajoints) if j != "sacrum"]
+    rig_idx = [i for i, j in enumerate(ajoints) if is_joint(j)]
     order = [str(j) for j in q.GetJointOrder()]
     worst_raw, worst_q, at_raw, at_q = 0.0, 0.0, None, None
     for tc in tcs:
@@ -475,7 +490,8 @@ def check_pair(blender_path, spinerig_path):
             p = parents.get(n)
             local = w[p].T @ w[n]
             a = yxz_angles(local)
-            total += a
+            if is_joint(n):
+                total += a
             e = float(np.max(np.abs(a - angles_ref[tr][n])))
             if e > worst_joint:
                 worst_joint, where = e, f"{n} at time code {tr}"

@@ -76,6 +76,14 @@ def volume(co, tri, loops):
     return vol / 6.0
 
 
+def weld(co, tri, decimals=6):
+    """`tri` with every vertex replaced by the first vertex at the same position (rounded to
+    `decimals` of a metre): split UV seams (one position, two vertices) do not open the surface."""
+    first = {}
+    ids = np.array([first.setdefault(tuple(np.round(p, decimals)), i) for i, p in enumerate(co)])
+    return ids[tri]
+
+
 def boundary_loops(tri):
     """(boundary loops, non-manifold) of a triangle list: each loop is a list of vertex indices following
     the boundary edges of their triangles, so a fan (v_{i+1}, v_i, centre) caps it with the surface's

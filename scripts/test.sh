@@ -62,6 +62,11 @@ for rig in adult-average male-95 female-5; do
   "$bin" pose --rig "$rig" --target -52,58,-7 -o "$out/pose_${rig}_smooth_fig1.glb"
 done
 "$bin" pose --rig male-95 --skin slices --target -52,58,-7 -o "$out/pose_male-95_slices_fig1.gltf"
+# The torso-only body (--body torso) in both skins, posed and baked, beside the default whole figure.
+for skin in smooth slices; do
+  "$bin" pose --rig male-95 --body torso --skin "$skin" --target -52,58,-7 -o "$out/pose_torso_${skin}_fig1.glb" -o "$out/pose_torso_${skin}_fig1.usda"
+  "$bin" bake roll --rig female-5 --body torso --skin "$skin" --quiet -o "$out/bake_torso_${skin}_roll.glb" -o "$out/bake_torso_${skin}_roll.usda"
+done
 # bake: every rig x every built-in clip, and the three clips as three animations of one file.
 for rig in adult-average male-95 female-5; do
   for clip in breathing roll circle; do

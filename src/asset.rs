@@ -8,12 +8,24 @@ use crate::pose::Skeleton;
 use crate::rig::{Angles, Rig};
 use crate::torso::{SkinMode, TorsoMesh};
 
+/// Which body an asset carries on the vertebral chain.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BodyKind {
+    /// The whole human figure: MakeHuman's CC0 body fitted to the rig ([`crate::body`]) and bound to
+    /// the chain ([`crate::bind`]), with neck, skull and limb bones ([`crate::body::BONES`]) at rest.
+    #[default]
+    Figure,
+    /// A torso only, closed ([`crate::torso`]), on the vertebral chain alone.
+    Torso,
+}
+
 /// A complete asset ready for a writer.
 #[derive(Clone, Debug)]
 pub struct Asset {
     /// The rig the asset was built from.
     pub rig: Rig,
-    /// Its skeleton (node order: `sacrum`, joints bottom to top, `head`).
+    /// Its skeleton (node order: `sacrum`, joints bottom to top, `head`, then any limb, neck and head
+    /// bones the body adds).
     pub skeleton: Skeleton,
     /// The skinned torso, bound in the rest pose.
     pub torso: TorsoMesh,
@@ -33,6 +45,13 @@ impl Asset {
     /// `mode` and bound in the rest pose, and no animations. Errors when `pose` does not fit the rig
     /// (wrong length or a non-finite angle).
     pub fn posed(rig: Rig, pose: &[Angles], mode: SkinMode) -> Result<Asset> {
+        Asset::with_body(rig, pose, mode, BodyKind::Torso)
+    }
+
+    /// [`Asset::posed`] with a choice of body: the whole figure (fitted to the rig, bound to its chain
+    /// with the spine weights split into slices in `mode`) or the torso only. Smooth skin carries the
+    /// corrective morphs ([`crate::corrective`]) either way.
+    pub fn with_body(rig: Rig, pose: &[Angles], mode: SkinMode, body: BodyKind) -> Result<Asset> {
         if pose.len() != rig.joints.len() {
             return Err(Error::at(
                 Source::Value("pose"),
@@ -45,13 +64,41 @@ impl Asset {
             let at = FieldPath::root().field("joints").index(j).label(&rig.joints[j].name);
             return Err(Error::at(Source::Value("pose"), at, Kind::NotFinite, "has a non-finite angle"));
         }
-        let skeleton = Skeleton::from_rig(&rig);
-        let torso = TorsoMesh::build(&rig, &skeleton, mode);
+        let (skeleton, torso) = Asset::body(&rig, mode, body)?;
         let mut morphs = if mode == SkinMode::Smooth { corrective::build(&rig, &skeleton, &torso) } else { Vec::new() };
         if mode == SkinMode::Smooth {
             morphs.extend(crate::breath::build(&rig, &skeleton, &torso));
         }
         Ok(Asset { rig, skeleton, torso, pose: pose.to_vec(), animations: Vec::new(), morphs })
+    }
+
+    /// The skeleton and skinned mesh of `body` on `rig` in the rest pose (no morphs): the bare chain
+    /// with the torso, or the figure bound to the chain (its further bones after `head`).
+    pub fn body(rig: &Rig, mode: SkinMode, body: BodyKind) -> Result<(Skeleton, TorsoMesh)> {
+        Ok(match body {
+            BodyKind::Figure => {
+                let fig = crate::body::Figure::build(rig);
+                let opts = crate::bind::BindOptions {
+                    mode,
+                    sacrum_height: Some(rig.anthropometry.sacrum_height),
+                    head_site: Some(fig.top),
+                    ..crate::bind::BindOptions::for_rig(rig)
+                };
+                // A rig with cervical joints bends the neck too: the neck bone's weights join the spine's.
+                let mut spine = fig.spine.clone();
+                let top = rig.joints.first().and_then(|j| j.name.split('_').next()).and_then(crate::torso::vertebra_level);
+                if top.is_some_and(|level| level < 7.0) {
+                    spine.extend(fig.character.bones.iter().position(|b| b.name == "neck"));
+                }
+                let bound = crate::bind::bind(&fig.character, &spine, rig, &opts)?;
+                (bound.skeleton, bound.mesh)
+            }
+            BodyKind::Torso => {
+                let skeleton = Skeleton::from_rig(rig);
+                let torso = TorsoMesh::build(rig, &skeleton, mode);
+                (skeleton, torso)
+            }
+        })
     }
 
     /// Whether the last morph is the breathing shape.
@@ -88,9 +135,29 @@ impl Asset {
     pub fn validate(&self, dest: impl Into<Source>) -> Result<()> {
         let n = self.skeleton.joint_count;
         let mut out = Vec::new();
-        if self.rig.joints.len() != n || self.skeleton.len() != n + 2 {
-            let text = format!("has {} nodes for {} rig joints; build it with Skeleton::from_rig", self.skeleton.len(), self.rig.joints.len());
+        let skel = &self.skeleton;
+        let extra = skel.len().saturating_sub(n + 2);
+        if self.rig.joints.len() != n
+            || skel.len() < n + 2
+            || skel.extra_rotations.len() != extra
+            || skel.parents.len() != skel.len()
+            || skel.offsets.len() != skel.len()
+        {
+            let text = format!("has {} nodes for {} rig joints; build it with Skeleton::from_rig (or crate::bind)", skel.len(), self.rig.joints.len());
             out.push(Problem::new("skeleton", Kind::Mismatch, text));
+            return Error::check(dest, out);
+        }
+        // Extra bones hang from an earlier node other than `head` and never take a chain node's name.
+        for i in skel.extra_nodes() {
+            let at = FieldPath::root().field("skeleton").field("names").index(i).label(&skel.names[i]);
+            if !skel.parents[i].is_some_and(|p| p < i && p != skel.head()) {
+                out.push(Problem::new(at.clone(), Kind::Order, "must hang from an earlier node other than `head`"));
+            }
+            if skel.names[..=skel.head()].iter().any(|c| c.eq_ignore_ascii_case(&skel.names[i])) {
+                out.push(Problem::new(at, Kind::Form, "has the name of a vertebral chain node; rename the bone"));
+            }
+        }
+        if !out.is_empty() {
             return Error::check(dest, out);
         }
         if self.pose.len() != n {
@@ -112,8 +179,14 @@ impl Asset {
         let t = &self.torso;
         let at = FieldPath::root().field("torso");
         let v = t.positions.len();
-        if t.normals.len() != v || t.joints.len() != v || t.weights.len() != v {
-            let text = format!("has {v} positions but {} normals, {} joint sets, {} weight sets", t.normals.len(), t.joints.len(), t.weights.len());
+        if t.normals.len() != v || t.joints.len() != v || t.weights.len() != v || (!t.uvs.is_empty() && t.uvs.len() != v) {
+            let text = format!(
+                "has {v} positions but {} normals, {} joint sets, {} weight sets, {} UVs",
+                t.normals.len(),
+                t.joints.len(),
+                t.weights.len(),
+                t.uvs.len()
+            );
             return out.push(Problem::new(at, Kind::Mismatch, text));
         }
         if (v > 0 && t.indices.is_empty()) || !t.indices.len().is_multiple_of(3) {
@@ -133,9 +206,13 @@ impl Asset {
         if let Some(i) = t.weights.iter().position(|w| w.iter().any(|x| !x.is_finite() || *x < 0.0) || w.iter().sum::<f32>() <= 1e-6) {
             out.push(Problem::new(at.field("weights").index(i), Kind::OutOfRange, "must be non-negative with a positive sum"));
         }
-        let skin = self.skeleton.joint_count + 1;
-        if let Some((i, k)) = t.joints.iter().enumerate().find_map(|(i, js)| js.iter().position(|&j| j as usize >= skin).map(|k| (i, k))) {
-            let text = format!("is {} but the skin has {skin} joints (sacrum and the joint nodes; the head carries none)", t.joints[i][k]);
+        if let Some(i) = t.uvs.iter().position(|uv| !uv.iter().all(|x| x.is_finite())) {
+            out.push(Problem::new(at.field("uvs").index(i), Kind::NotFinite, "is not finite"));
+        }
+        let (nodes, head) = (self.skeleton.len(), self.skeleton.head());
+        let bad = |j: u16, w: f32| w > 0.0 && (j as usize >= nodes || j as usize == head);
+        if let Some((i, k)) = t.joints.iter().zip(&t.weights).enumerate().find_map(|(i, (js, ws))| (0..4).find(|&k| bad(js[k], ws[k])).map(|k| (i, k))) {
+            let text = format!("is {} but only the skeleton's {nodes} nodes other than `head` (node {head}) carry skin", t.joints[i][k]);
             out.push(Problem::new(at.field("joints").index(i).index(k), Kind::OutOfRange, text));
         }
     }

@@ -9,7 +9,7 @@
 //!   "weights": [60, 80],
 //!   "clips": ["breathing"],
 //!   "formats": ["glb"],
-//!   "fps": 30, "cycles": 1, "skin": "smooth",
+//!   "fps": 30, "cycles": 1, "skin": "smooth", "body": "figure",
 //!   "entries": [{"name": "tall-roll", "rig": "male-95", "stature": 1.95, "clips": ["roll", "circle"], "format": "usda"}]
 //! }
 //! ```
@@ -19,7 +19,8 @@
 //! in kilograms, absent = the weight the rig's regression gives at the stature; see [`Rig::with_body`]).
 //! `entries` adds explicit jobs (several clips in
 //! one asset allowed), named `{name}.{format}`. A rig given as a file path is named by its file stem.
-//! Every field but `rigs`/`clips`/`entries` has a default (fps 30, 1 cycle, smooth skin, glb).
+//! Every field but `rigs`/`clips`/`entries` has a default (fps 30, 1 cycle, smooth skin, the whole
+//! figure, glb).
 //!
 //! # Shards
 //! `Shard { index: k, count: n }` (1-based `k`) keeps the jobs whose position in the expanded list is
@@ -32,7 +33,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::Deserialize;
 
-use crate::asset::Asset;
+use crate::asset::{Asset, BodyKind};
 use crate::clip::{self, Clip, Length};
 use crate::error::{Error, Result};
 use crate::rig::Rig;
@@ -141,6 +142,9 @@ pub struct Manifest {
     /// `on` or `off` (default): posture-dependent limits in every clip move (as `bake --coupled-limits`).
     #[serde(default)]
     pub coupled_limits: Option<String>,
+    /// `figure` (default: the whole body) or `torso`.
+    #[serde(default)]
+    pub body: Option<String>,
     /// Explicit jobs.
     #[serde(default)]
     pub entries: Vec<Entry>,
@@ -174,6 +178,8 @@ pub struct Settings {
     pub skin: SkinMode,
     /// Coupling and posture-dependent limits set for every clip move (unset: each move's own).
     pub extensions: crate::bend::ExtensionSpec,
+    /// Which body the assets carry.
+    pub body: BodyKind,
 }
 
 /// A 1-based shard `index` of `count`.
@@ -286,7 +292,12 @@ impl Manifest {
         };
         let extensions =
             crate::bend::ExtensionSpec { coupling: switch("coupling", &self.coupling)?, coupled_limits: switch("coupled_limits", &self.coupled_limits)? };
-        Ok(Settings { fps, length, skin, extensions })
+        let body = match self.body.as_deref() {
+            None | Some("figure") => BodyKind::Figure,
+            Some("torso") => BodyKind::Torso,
+            Some(other) => return Err(Error::invalid(file, "body", format!("`{other}` is not `figure` or `torso`"))),
+        };
+        Ok(Settings { fps, length, skin, extensions, body })
     }
 
     /// Expands the matrix and the entries into jobs, in a fixed order; checks names, formats,
@@ -461,7 +472,7 @@ pub fn run_job(job: &Job, settings: &Settings, dir: &Path) -> Result<u64> {
     }
     clip::check_total(&sizes, &job.origin)?;
     let rest = rig.rest_pose();
-    let mut asset = Asset::posed(rig, &rest, settings.skin)?;
+    let mut asset = Asset::with_body(rig, &rest, settings.skin, settings.body)?;
     for plan in &plans {
         asset.animations.push(clip::bake_plan(&asset.rig, plan, settings.fps, settings.length, &mut |_, _| {})?);
     }

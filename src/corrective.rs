@@ -122,6 +122,7 @@ fn fit(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh, neighbours: &[Vec<u32>], ma
     let rest = rig.rest_pose();
     let v0 = torso::volume(&mesh.positions, &mesh.indices);
     let sigma = spine_coordinates(skel, mesh);
+    let share = chain_shares(skel, mesh);
     let shapes: Vec<Morph> = (0..2 * rig.len())
         .into_par_iter()
         .map(|k| {
@@ -136,13 +137,15 @@ fn fit(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh, neighbours: &[Vec<u32>], ma
                 let skinning: Vec<DAffine3> = world.iter().zip(&bind_inv).map(|(w, b)| *w * *b).collect();
                 let bent = skin_with(mesh, &mesh.positions, &skinning);
                 let ratio = area_ratios(&mesh.positions, &bent, &mesh.indices);
-                let mut amp: Vec<f64> = (0..nv).map(|i| window((sigma[i] - seam) / REACH) * ratio[i].min(1.0).powi(2) * mask[i]).collect();
-                smooth(&mut amp, neighbours, SMOOTHING);
+                // The support is the window's (the same for both shapes of a joint, so they share indices),
+                // on the vertices the chain carries (limbs hang from chain nodes but do not swell).
+                let mut support: Vec<f64> = (0..nv).map(|i| window((sigma[i] - seam) / REACH) * share[i]).collect();
+                let active = dilate(&support, neighbours, SMOOTHING);
+                let mut amp: Vec<f64> = (0..nv).map(|i| support[i] * ratio[i].min(1.0).powi(2) * mask[i]).collect();
+                smooth_on(&mut amp, neighbours, &active, SMOOTHING);
+                smooth_on(&mut support, neighbours, &active, SMOOTHING);
                 let mut indices = Vec::new();
                 let mut unit = Vec::new();
-                // The support is the window's (the same for both shapes of a joint, so they share indices).
-                let mut support: Vec<f64> = (0..nv).map(|i| window((sigma[i] - seam) / REACH)).collect();
-                smooth(&mut support, neighbours, SMOOTHING);
                 for i in 0..nv {
                     if support[i] > 1e-3 {
                         indices.push(i as u32);
@@ -200,6 +203,61 @@ pub fn spine_coordinates(skel: &Skeleton, mesh: &TorsoMesh) -> Vec<f64> {
         k
     };
     mesh.joints.iter().zip(&mesh.weights).map(|(js, ws)| (0..4).map(|k| f64::from(ws[k]) * chain(js[k] as usize) as f64).sum()).collect()
+}
+
+/// Each vertex's share of weight on the vertebral chain's nodes (`sacrum` and the joints; 1 for a mesh
+/// skinned to the chain alone, 0 on a limb carried only by its own bones).
+pub fn chain_shares(skel: &Skeleton, mesh: &TorsoMesh) -> Vec<f64> {
+    let n = skel.joint_count;
+    mesh.joints
+        .iter()
+        .zip(&mesh.weights)
+        .map(|(js, ws)| {
+            let total: f32 = ws.iter().sum();
+            let chain: f32 = (0..4).filter(|&k| js[k] as usize <= n).map(|k| ws[k]).sum();
+            if total > 0.0 { f64::from(chain / total) } else { 0.0 }
+        })
+        .collect()
+}
+
+/// The vertices within `rings` edges of a vertex where `values` is non-zero, increasing: where
+/// [`smooth_on`] with that many passes can change anything.
+fn dilate(values: &[f64], neighbours: &[Vec<u32>], rings: usize) -> Vec<u32> {
+    let mut inside: Vec<bool> = values.iter().map(|&v| v != 0.0).collect();
+    let mut front: Vec<u32> = (0..values.len() as u32).filter(|&i| inside[i as usize]).collect();
+    for _ in 0..rings {
+        let mut next = Vec::new();
+        for &i in &front {
+            for &k in &neighbours[i as usize] {
+                if !inside[k as usize] {
+                    inside[k as usize] = true;
+                    next.push(k);
+                }
+            }
+        }
+        front = next;
+    }
+    (0..values.len() as u32).filter(|&i| inside[i as usize]).collect()
+}
+
+/// [`smooth`] restricted to the vertices `active` (from [`dilate`] of the values with at least `passes`
+/// rings): the same result, since values outside stay 0.
+fn smooth_on(values: &mut [f64], neighbours: &[Vec<u32>], active: &[u32], passes: usize) {
+    let mut next = vec![0.0; active.len()];
+    for _ in 0..passes {
+        for (o, &i) in next.iter_mut().zip(active) {
+            let nb = &neighbours[i as usize];
+            *o = if nb.is_empty() {
+                values[i as usize]
+            } else {
+                let mean = nb.iter().map(|&k| values[k as usize]).sum::<f64>() / nb.len() as f64;
+                0.5 * (values[i as usize] + mean)
+            };
+        }
+        for (&o, &i) in next.iter().zip(active) {
+            values[i as usize] = o;
+        }
+    }
 }
 
 /// `cos²(πx/2)` on `|x| < 1`, else 0: a smooth (C¹) bump of height 1 and half-width 1.

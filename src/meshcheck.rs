@@ -214,6 +214,89 @@ impl Baseline {
     }
 }
 
+/// A part of a closed mesh (its triangles whose three vertices are all marked) closed by a fan at each
+/// boundary loop, from the loop's vertices to their mean: e.g. the torso of a whole figure, cut where
+/// the limbs, neck and head take over, whose volume can then be measured in any pose.
+#[derive(Clone, Debug)]
+pub struct Region {
+    /// The part's triangles, over the mesh's vertices.
+    indices: Vec<u32>,
+    /// Boundary loops as vertex ids of the mesh (one per welded vertex), each in the order that makes
+    /// the fan `(v_{k+1}, v_k, centre)` face outwards.
+    loops: Vec<Vec<u32>>,
+}
+
+impl Region {
+    /// The region of the triangles of `indices` whose vertices are all `inside`, over the bind
+    /// `positions` (vertices at one position are welded, so split UV seams do not open it).
+    pub fn new(positions: &[Vec3], indices: &[u32], inside: &[bool]) -> Region {
+        let mut id_of: HashMap<[u32; 3], u32> = HashMap::new();
+        let weld: Vec<u32> = positions.iter().enumerate().map(|(i, p)| *id_of.entry(p.to_array().map(f32::to_bits)).or_insert(i as u32)).collect();
+        let tris: Vec<u32> = indices.chunks_exact(3).filter(|t| t.iter().all(|&i| inside[i as usize])).flatten().copied().collect();
+        // Directed edges on welded ids; a boundary edge is one whose reverse is not there.
+        let mut edges: HashSet<(u32, u32)> = HashSet::new();
+        for t in tris.chunks_exact(3) {
+            for k in 0..3 {
+                edges.insert((weld[t[k] as usize], weld[t[(k + 1) % 3] as usize]));
+            }
+        }
+        let mut next: HashMap<u32, Vec<u32>> = HashMap::new();
+        let mut boundary: Vec<(u32, u32)> = edges.iter().copied().filter(|&(a, b)| a != b && !edges.contains(&(b, a))).collect();
+        boundary.sort_unstable();
+        for &(a, b) in &boundary {
+            next.entry(a).or_default().push(b);
+        }
+        let mut loops = Vec::new();
+        for &(a0, _) in &boundary {
+            let mut lp = Vec::new();
+            let mut a = a0;
+            while let Some(b) = next.get_mut(&a).and_then(Vec::pop) {
+                lp.push(a);
+                a = b;
+                if a == a0 {
+                    break;
+                }
+            }
+            if lp.len() >= 3 {
+                loops.push(lp);
+            }
+        }
+        Region { indices: tris, loops }
+    }
+
+    /// The region's own triangles (a triangle list over the mesh's vertices).
+    pub fn indices(&self) -> &[u32] {
+        &self.indices
+    }
+
+    /// Number of boundary loops (capped by fans).
+    pub fn loop_count(&self) -> usize {
+        self.loops.len()
+    }
+
+    /// The closed surface at the mesh's `positions` (any pose): the positions with one centre per loop
+    /// appended, and the region's triangles plus the fans.
+    pub fn closed(&self, positions: &[Vec3]) -> (Vec<Vec3>, Vec<u32>) {
+        let mut p = positions.to_vec();
+        let mut idx = self.indices.clone();
+        for lp in &self.loops {
+            let c = lp.iter().map(|&i| positions[i as usize].as_dvec3()).sum::<DVec3>() / lp.len() as f64;
+            let ci = p.len() as u32;
+            p.push(c.as_vec3());
+            for k in 0..lp.len() {
+                idx.extend([lp[(k + 1) % lp.len()], lp[k], ci]);
+            }
+        }
+        (p, idx)
+    }
+
+    /// The enclosed volume of the closed region at `positions`, cubic metres for metres.
+    pub fn volume(&self, positions: &[Vec3]) -> f64 {
+        let (p, idx) = self.closed(positions);
+        volume(&p, &idx)
+    }
+}
+
 /// Signed volume enclosed by a triangle mesh, cubic metres when positions are metres, by the
 /// divergence theorem: `V = Σ p₀ · (p₁ × p₂) / 6` over the triangles. Positive for a closed surface
 /// wound counter-clockwise seen from outside; meaningful only for a closed surface.
@@ -319,6 +402,27 @@ mod tests {
         assert!(q.intersections >= 4, "{q:?}");
         assert_eq!(q.folds, 0, "moving a whole cube folds nothing");
         assert!(base.new_intersections(&pos).iter().all(|&(a, b)| a < 12 && b >= 12));
+    }
+
+    #[test]
+    fn a_region_closed_by_fans_keeps_the_volume_of_a_cut_cube() {
+        let (p, idx) = cube();
+        // Only the y = 1 vertices inside: the region is that face's two triangles, closed by one flat
+        // fan: volume 0.
+        let inside: Vec<bool> = p.iter().map(|v| v.y > 0.5).collect();
+        let r = Region::new(&p, &idx, &inside);
+        assert_eq!((r.indices().len(), r.loop_count()), (6, 1));
+        assert!(r.volume(&p).abs() < 1e-12);
+        // Everything inside: no loops, the cube's own volume.
+        let all = Region::new(&p, &idx, &[true; 8]);
+        assert_eq!(all.loop_count(), 0);
+        assert!((all.volume(&p) - 1.0).abs() < 1e-12);
+        // Drop the two triangles of the z = 0 face: one square loop, closed flat, volume 1 again, with
+        // the fan facing out (positive volume).
+        let open: Vec<u32> = idx[6..].to_vec();
+        let r = Region::new(&p, &open, &[true; 8]);
+        assert_eq!(r.loop_count(), 1);
+        assert!((r.volume(&p) - 1.0).abs() < 1e-12, "{}", r.volume(&p));
     }
 
     #[test]

@@ -139,6 +139,18 @@ impl Skeleton {
         self.head() + 1..self.len()
     }
 
+    /// The nodes that carry skin, in skin order: every node but the `head` end site (`sacrum`, the
+    /// joints, then any extra bones).
+    pub fn skin_nodes(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.len()).filter(|&i| i != self.head())
+    }
+
+    /// The skin joint index of a node other than `head` (its place in [`Skeleton::skin_nodes`]): the
+    /// node itself up to the top joint, one less after `head`.
+    pub fn skin_index(&self, node: usize) -> usize {
+        if node > self.head() { node - 1 } else { node }
+    }
+
     /// World transform of every node from local rotations (forward kinematics).
     pub fn world(&self, locals: &[DQuat]) -> Vec<DAffine3> {
         let mut out = vec![DAffine3::IDENTITY; self.len()];

@@ -12,7 +12,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use serde_json::Value;
-use spinerig::asset::Asset;
+use spinerig::asset::{Asset, BodyKind};
 use spinerig::clip::{self, Clip, Length};
 use spinerig::error::{FieldPath, Problem, Source};
 use spinerig::export::{self, Format};
@@ -224,6 +224,14 @@ fn length_of(cycles: Option<u32>, duration: Option<f64>) -> PyResult<Length> {
     }
 }
 
+fn body_of(body: &str) -> PyResult<BodyKind> {
+    match body {
+        "figure" => Ok(BodyKind::Figure),
+        "torso" => Ok(BodyKind::Torso),
+        _ => Err(invalid("body", format!("`{body}` is not a body; use \"figure\" or \"torso\""))),
+    }
+}
+
 fn skin_of(skin: &str) -> PyResult<SkinMode> {
     match skin {
         "smooth" => Ok(SkinMode::Smooth),
@@ -277,7 +285,7 @@ fn clip_specs(obj: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
 /// asset to `output` (a path or a list of paths; the format follows the extension), as `spinerig bake`.
 /// Returns the paths written.
 #[pyfunction]
-#[pyo3(signature = (clips, output, *, rig = None, fps = None, cycles = None, duration = None, skin = "smooth"))]
+#[pyo3(signature = (clips, output, *, rig = None, fps = None, cycles = None, duration = None, skin = "smooth", body = "figure"))]
 #[allow(clippy::too_many_arguments)]
 fn bake(
     clips: &Bound<'_, PyAny>,
@@ -287,9 +295,11 @@ fn bake(
     cycles: Option<u32>,
     duration: Option<f64>,
     skin: &str,
+    body: &str,
 ) -> PyResult<Vec<String>> {
     let paths = outputs(output)?;
     let mode = skin_of(skin)?;
+    let kind = body_of(body)?;
     let rig = rig_or_default(rig)?;
     let len = length_of(cycles, duration)?;
     let mut animations = Vec::new();
@@ -304,7 +314,7 @@ fn bake(
         animations.push(clip::bake_plan(&rig, &plan, fps, len, &mut |_, _| {}).map_err(err)?);
     }
     let pose = rig.rest_pose();
-    let mut asset = Asset::posed(rig, &pose, mode).map_err(err)?;
+    let mut asset = Asset::with_body(rig, &pose, mode, kind).map_err(err)?;
     asset.animations = animations;
     write_all(&asset, &paths)
 }
@@ -312,7 +322,7 @@ fn bake(
 /// Writes the posed, rigged torso asset to `output`, as `spinerig pose`: bent towards `target` with
 /// the bend options, or the `current` (default: rest) pose when `target` is None. Returns the paths.
 #[pyfunction]
-#[pyo3(signature = (output, target = None, rig = None, *, current = None, from_ = None, to = None, initiator = None, resistor = None, resistance = None, zero_interp = true, skin = "smooth"))]
+#[pyo3(signature = (output, target = None, rig = None, *, current = None, from_ = None, to = None, initiator = None, resistor = None, resistance = None, zero_interp = true, skin = "smooth", body = "figure"))]
 #[allow(clippy::too_many_arguments)]
 fn pose<'py>(
     output: &Bound<'py, PyAny>,
@@ -326,9 +336,11 @@ fn pose<'py>(
     resistance: Option<f64>,
     zero_interp: bool,
     skin: &str,
+    body: &str,
 ) -> PyResult<Vec<String>> {
     let paths = outputs(output)?;
     let mode = skin_of(skin)?;
+    let kind = body_of(body)?;
     let rig = rig_or_default(rig)?;
     let angles = match target.filter(|t| !t.is_none()) {
         Some(t) => {
@@ -337,7 +349,7 @@ fn pose<'py>(
         }
         None => current_arg(current, &rig)?,
     };
-    let asset = Asset::posed(rig, &angles, mode).map_err(err)?;
+    let asset = Asset::with_body(rig, &angles, mode, kind).map_err(err)?;
     write_all(&asset, &paths)
 }
 
@@ -418,12 +430,16 @@ fn pose_mapping<'py>(py: Python<'py>, angles: Vec<[f64; 3]>, rig: Option<&Bound<
 /// The rig's skeleton, glTF frame (+Y up, metres): `{"names", "parents" (index or None), "offsets"
 /// ([x, y, z] in the parent's frame), "rest_rotations" ([w, x, y, z] local, the rest pose), "rest_world"
 /// ([w, x, y, z] world rotations), "rest_positions" ([x, y, z] world)}`, nodes `sacrum`, the joints bottom
-/// to top, `head`.
+/// to top, `head`, then (for `body="figure"`) the figure's neck, skull and limb bones: the skeleton the
+/// assets of that body carry.
 #[pyfunction]
-#[pyo3(signature = (rig = None))]
-fn skeleton<'py>(py: Python<'py>, rig: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyAny>> {
+#[pyo3(signature = (rig = None, body = "torso"))]
+fn skeleton<'py>(py: Python<'py>, rig: Option<&Bound<'py, PyAny>>, body: &str) -> PyResult<Bound<'py, PyAny>> {
     let rig = rig_or_default(rig)?;
-    let skel = spinerig::pose::Skeleton::from_rig(&rig);
+    let skel = match body_of(body)? {
+        BodyKind::Torso => spinerig::pose::Skeleton::from_rig(&rig),
+        kind => Asset::body(&rig, SkinMode::Smooth, kind).map_err(err)?.0,
+    };
     let rest = rig.rest_pose();
     let locals = skel.local_rotations(&rest);
     let world = skel.world(&locals);

@@ -52,9 +52,12 @@ def test_skeleton_carries_limits_and_rests(tmp_path):
         assert len(rest) == len(lo) == len(hi) == len(rlo) == len(rhi) == len(joints)
         assert joints[0] == "sacrum" and rest[0] == lo[0] == hi[0] == (0, 0, 0)
         rig = {j["name"]: j for j in spinerig.rig(rig_name)["joints"]}
-        assert set(joints[1:]) == set(rig)
+        n = len(rig)
+        assert set(joints[1:1 + n]) == set(rig)
+        # The figure's further bones (neck, skull, limbs) follow the chain and carry zeros, as `sacrum`.
+        assert not set(joints[1 + n:]) & set(rig) and all(rest[k] == lo[k] == hi[k] == (0, 0, 0) for k in range(1 + n, len(joints)))
         dofs = ("flexion", "axial", "lateral")
-        for k, name in enumerate(joints[1:], start=1):
+        for k, name in enumerate(joints[1:1 + n], start=1):
             j = rig[name]
             for d, dof in enumerate(dofs):
                 assert abs(rest[k][d] - j["rest"][dof]) < 1e-6

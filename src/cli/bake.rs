@@ -13,7 +13,7 @@ use spinerig::clip::{self, Clip};
 use spinerig::export::Format;
 
 use super::common::{BodyArgs, RigArg, TIMING_ORIGIN, TimingArgs, clip_input, write_outputs};
-use super::pose::SkinArg;
+use super::pose::{BodyArg, SkinArg};
 
 /// Arguments of `spinerig bake`.
 #[derive(Args, Debug)]
@@ -32,6 +32,9 @@ pub struct BakeCli {
     /// How the torso slices are skinned.
     #[arg(long, value_enum, value_name = "slices|smooth", default_value = "smooth")]
     pub skin: SkinArg,
+    /// Which body carries the spine: the whole figure or a torso only.
+    #[arg(long = "body", value_enum, value_name = "figure|torso", default_value = "figure")]
+    pub figure: BodyArg,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -152,7 +155,7 @@ pub fn run(c: BakeCli) -> Result<()> {
         return super::retarget::run(&rig, &animations, target, &c.target, &c.output, c.quiet);
     }
     let pose = rig.rest_pose();
-    let mut asset = Asset::posed(rig, &pose, c.skin.into())?;
+    let mut asset = Asset::with_body(rig, &pose, c.skin.into(), c.figure.into())?;
     asset.animations = animations;
     write_outputs(&c.output, &inputs, &asset, c.quiet)?;
     if !c.quiet {

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use spinerig::asset::Asset;
+use spinerig::asset::{Asset, BodyKind};
 use spinerig::export::Format;
 use spinerig::torso::SkinMode;
 use spinerig::{Angles, Dof};
@@ -19,6 +19,25 @@ pub enum SkinArg {
     Slices,
     /// One closed surface with weights blended across neighbouring slices.
     Smooth,
+}
+
+/// `--body`.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum BodyArg {
+    /// The whole human figure (MakeHuman CC0 fitted to the rig's ANSUR II measurements), with neck,
+    /// skull and limb bones at rest.
+    Figure,
+    /// A torso only (closed), on the vertebral chain alone.
+    Torso,
+}
+
+impl From<BodyArg> for BodyKind {
+    fn from(b: BodyArg) -> BodyKind {
+        match b {
+            BodyArg::Figure => BodyKind::Figure,
+            BodyArg::Torso => BodyKind::Torso,
+        }
+    }
 }
 
 impl From<SkinArg> for SkinMode {
@@ -43,6 +62,9 @@ pub struct PoseCli {
     /// How the torso slices are skinned.
     #[arg(long, value_enum, value_name = "slices|smooth", default_value = "smooth")]
     skin: SkinArg,
+    /// Which body carries the spine: the whole figure or a torso only.
+    #[arg(long = "body", value_enum, value_name = "figure|torso", default_value = "figure")]
+    figure: BodyArg,
     /// Output file (.glb, .gltf with a .bin beside it, or .usda); may be given more than once.
     #[arg(short = 'o', long = "output", value_name = "FILE", required = true)]
     output: Vec<PathBuf>,
@@ -107,7 +129,7 @@ pub fn run(c: PoseCli) -> Result<()> {
         let base = spinerig::character::GltfFile::read(onto)?;
         return super::bind::write_character(&doc, &c.output, || spinerig::bind_gltf::asset_of(&base, &rig, &pose, Vec::new(), on), false);
     }
-    let asset = Asset::posed(rig, &pose, c.skin.into())?;
+    let asset = Asset::with_body(rig, &pose, c.skin.into(), c.figure.into())?;
     write_outputs(&c.output, &inputs, &asset, false)
 }
 

@@ -2,9 +2,10 @@
 //!
 //! The document follows ARCHITECTURE.md ("Conventions"): nodes `sacrum` (root, the skin's root joint), the joints from
 //! `L5_S1` up to the top joint, the `head` end site, and a `torso` mesh node at the scene root with no
-//! transform; one skin whose joints are `sacrum` and every joint node in skeleton order (so the
-//! torso's `JOINTS_0` values are skeleton node indices), with inverse bind matrices = inverse rest-pose
-//! world transforms. Node transforms are the asset's static pose; each baked [`Animation`] becomes one
+//! transform; one skin whose joints are every node but `head`, in skeleton order (`sacrum`, the joint
+//! nodes, then any limb, neck and head bones of the figure, so `JOINTS_0` values are node indices up to
+//! the top joint and one less after `head`), with inverse bind matrices = inverse rest-pose world
+//! transforms; `TEXCOORD_0` when the mesh has UVs. Node transforms are the asset's static pose; each baked [`Animation`] becomes one
 //! glTF animation with a shared time input and one LINEAR rotation channel per joint node.
 //!
 //! Writing is two-phase so long clips stream: [`plan`] computes the JSON document and the byte layout of
@@ -46,6 +47,8 @@ enum Section {
     Positions,
     /// NORMAL, VEC3 f32 (normalised on write).
     Normals,
+    /// TEXCOORD_0, VEC2 f32 (only when the mesh has UVs).
+    Uvs,
     /// JOINTS_0, VEC4 u8 (`false`) or u16 (`true`).
     Joints(bool),
     /// WEIGHTS_0, VEC4 f32 (normalised to sum 1 on write).
@@ -150,9 +153,9 @@ fn raw(v: &Value) -> json::Extras {
     Some(serde_json::value::to_raw_value(v).expect("a JSON value always serializes"))
 }
 
-/// Skin joint count: `sacrum` and every joint node.
+/// Skin joint count: every node but the `head` end site (`sacrum`, the joint nodes, any extra bones).
 fn skin_joints(asset: &Asset) -> usize {
-    asset.skeleton.joint_count + 1
+    asset.skeleton.len() - 1
 }
 
 /// Builds the glTF document and the buffer layout for `asset` (nothing is written).
@@ -231,6 +234,10 @@ pub fn plan(asset: &Asset) -> Result<Plan> {
         let pos = root.push(pos);
         let nrm_view = vb(&mut root, &mut layout, Section::Normals, 12, "normals");
         let nrm = root.push(accessor(nrm_view, v, json::accessor::ComponentType::F32, json::accessor::Type::Vec3, "normals"));
+        let uv = (!t.uvs.is_empty()).then(|| {
+            let uv_view = vb(&mut root, &mut layout, Section::Uvs, 8, "uvs");
+            root.push(accessor(uv_view, v, json::accessor::ComponentType::F32, json::accessor::Type::Vec2, "uvs"))
+        });
         let wide_joints = sj > 256;
         let (jct, jsize) = if wide_joints { (json::accessor::ComponentType::U16, 8) } else { (json::accessor::ComponentType::U8, 4) };
         let jnt_view = vb(&mut root, &mut layout, Section::Joints(wide_joints), jsize, "joints");
@@ -304,6 +311,9 @@ pub fn plan(asset: &Asset) -> Result<Plan> {
         let mut attributes = BTreeMap::new();
         attributes.insert(Valid(json::mesh::Semantic::Positions), pos);
         attributes.insert(Valid(json::mesh::Semantic::Normals), nrm);
+        if let Some(uv) = uv {
+            attributes.insert(Valid(json::mesh::Semantic::TexCoords(0)), uv);
+        }
         attributes.insert(Valid(json::mesh::Semantic::Joints(0)), jnt);
         attributes.insert(Valid(json::mesh::Semantic::Weights(0)), wgt);
         let mesh = root.push(json::Mesh {
@@ -329,7 +339,7 @@ pub fn plan(asset: &Asset) -> Result<Plan> {
         let skin = root.push(json::Skin {
             name: Some("spine".into()),
             inverse_bind_matrices: Some(ibm),
-            joints: (0..sj).map(|i| json::Index::new(i as u32)).collect(),
+            joints: skel.skin_nodes().map(|i| json::Index::new(i as u32)).collect(),
             skeleton: Some(json::Index::new(0)),
             extensions: None,
             extras: None,
@@ -470,7 +480,7 @@ fn write_section(w: &mut impl Write, asset: &Asset, section: Section) -> io::Res
     match section {
         Section::InverseBinds => {
             let world = asset.skeleton.pose_world(&asset.rig.rest_pose());
-            for m in world.iter().take(skin_joints(asset)) {
+            for m in asset.skeleton.skin_nodes().map(|i| &world[i]) {
                 let mut ibm = DMat4::from(m.inverse()).as_mat4().to_cols_array();
                 // Affine by construction; make the last row exact.
                 ibm[3] = 0.0;
@@ -485,6 +495,11 @@ fn write_section(w: &mut impl Write, asset: &Asset, section: Section) -> io::Res
                 put_f32s(w, &p.to_array())?;
             }
         }
+        Section::Uvs => {
+            for uv in &t.uvs {
+                put_f32s(w, uv)?;
+            }
+        }
         Section::Normals => {
             for nrm in &t.normals {
                 put_f32s(w, &nrm.normalize().to_array())?;
@@ -494,7 +509,7 @@ fn write_section(w: &mut impl Write, asset: &Asset, section: Section) -> io::Res
             for (js, ws) in t.joints.iter().zip(&t.weights) {
                 for k in 0..4 {
                     // A slot with zero weight points at joint 0, as the validator expects.
-                    let j = if ws[k] > 0.0 { js[k] } else { 0 };
+                    let j = if ws[k] > 0.0 { asset.skeleton.skin_index(js[k] as usize) as u16 } else { 0 };
                     if wide {
                         w.write_all(&j.to_le_bytes())?;
                     } else {

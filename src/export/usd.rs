@@ -26,8 +26,11 @@
 //!
 //! Joints: the Skeleton's joints are the glTF skin's joints, in the same order (skeleton node order):
 //! `sacrum`, then the rig joints from `L5_S1` up to the top joint, with paths `sacrum`,
-//! `sacrum/L5_S1`, …. The `head` end site is not a UsdSkel joint (it carries no skin weight and has no
-//! rotation of its own); the mesh's joint indices are therefore the glTF skin's joint indices.
+//! `sacrum/L5_S1`, …, then the figure's neck, skull and limb bones under the joint they hang from
+//! (`…/C7_T1/neck`), with their fixed rotations in every key. The `head` end site is not a UsdSkel
+//! joint (it carries no skin weight and has no rotation of its own); the mesh's joint indices are
+//! therefore the glTF skin's joint indices. UVs, when the mesh has them, are `primvars:st` (origin at
+//! the bottom left, so `t = 1 − v` of glTF's).
 //!
 //! Values: USD matrices are row-vector (translation in the last row), so a glam column becomes a USD
 //! row; quaternions are written `(real, i, j, k)`. Time code `k` of a clip of `fps` keys per second is
@@ -91,8 +94,10 @@ pub fn write_usda(mut w: impl Write, asset: &Asset) -> Result<()> {
 /// The whole `.usda` text of `asset`; `file` names the output in errors.
 pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
     asset.validate(file)?;
-    let n = asset.skeleton.joint_count;
-    if let Some(j) = asset.skeleton.names.iter().take(n + 1).find(|j| !is_identifier(j)) {
+    let skel = &asset.skeleton;
+    // The Skeleton's joints: every node but the `head` end site, in node order.
+    let skin: Vec<usize> = skel.skin_nodes().collect();
+    if let Some(j) = skin.iter().map(|&i| &skel.names[i]).find(|j| !is_identifier(j)) {
         return Err(Error::at(
             file,
             "skeleton.names",
@@ -103,8 +108,6 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
             ),
         ));
     }
-    let skel = &asset.skeleton;
-    let joint_nodes = skel.joint_count + 1; // sacrum + rig joints; `head` excluded
     let names = identifiers(asset.animations.iter().map(|a| a.name.as_str()));
     let morph_tokens = list(asset.morphs.iter().map(|m| quote(&m.name)));
     let morph_prims = identifiers(asset.morphs.iter().map(|m| m.name.as_str()));
@@ -130,18 +133,18 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
     let _ = writeln!(s);
 
     // Skeleton.
-    let paths = joint_paths(skel, joint_nodes);
+    let paths = joint_paths(skel, &skin);
     let rest_locals = skel.local_rotations(&asset.rig.rest_pose());
     let rest_world = skel.world(&rest_locals);
     let _ = writeln!(s, "    def Skeleton \"{SKELETON_PRIM}\" (\n        prepend apiSchemas = [\"SkelBindingAPI\"]\n    )\n    {{");
     let _ = writeln!(s, "        uniform token[] joints = [{}]", list(paths.iter().map(|p| quote(p))));
-    let _ = writeln!(s, "        uniform matrix4d[] bindTransforms = [{}]", list(rest_world[..joint_nodes].iter().map(matrix)));
-    let rest_rel: Vec<DAffine3> = (0..joint_nodes).map(|i| DAffine3::from_rotation_translation(rest_locals[i], skel.offsets[i])).collect();
+    let _ = writeln!(s, "        uniform matrix4d[] bindTransforms = [{}]", list(skin.iter().map(|&i| matrix(&rest_world[i]))));
+    let rest_rel: Vec<DAffine3> = skin.iter().map(|&i| DAffine3::from_rotation_translation(rest_locals[i], skel.offsets[i])).collect();
     let _ = writeln!(s, "        uniform matrix4d[] restTransforms = [{}]", list(rest_rel.iter().map(matrix)));
     // Joint limits and rests, degrees (flexion, axial, lateral), one entry per `joints` entry (the
     // sacrum, which never moves, has zeros): absolute, and relative to rest (limits − rest).
     let per_joint = |f: &dyn Fn(&crate::rig::Joint) -> crate::rig::Angles| {
-        list((0..joint_nodes).map(|i| match skel.joint_of_node(i) {
+        list(skin.iter().map(|&i| match skel.joint_of_node(i) {
             Some(j) => angles3(f(&asset.rig.joints[j])),
             None => angles3(crate::rig::Angles::ZERO),
         }))
@@ -155,19 +158,20 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
     let _ = writeln!(s, "        rel skel:animationSource = </{ROOT_PRIM}/{SKELETON_PRIM}/{first}>");
 
     let joint_tokens = list(paths.iter().map(|p| quote(p)));
-    let translations = list(skel.offsets[..joint_nodes].iter().map(|t| vec3(*t, LEN_DECIMALS)));
-    let scales = list((0..joint_nodes).map(|_| "(1, 1, 1)".to_string()));
+    let translations = list(skin.iter().map(|&i| vec3(skel.offsets[i], LEN_DECIMALS)));
+    let scales = list(skin.iter().map(|_| "(1, 1, 1)".to_string()));
     let anim_header = |s: &mut String, name: &str| {
         let _ = writeln!(s, "\n        def SkelAnimation \"{name}\"\n        {{");
         let _ = writeln!(s, "            uniform token[] joints = [{joint_tokens}]");
         let _ = writeln!(s, "            float3[] translations = [{translations}]");
         let _ = writeln!(s, "            half3[] scales = [{scales}]");
     };
-    // Local rotations of the written joints at one key: the sacrum's fixed tilt, then the rig joints
-    // bottom to top (rig order reversed), as f32 like the glTF.
+    // Local rotations of the written joints at one key: the sacrum's fixed tilt, the rig joints bottom
+    // to top (rig order reversed), then the extra bones' fixed rotations, as f32 like the glTF.
+    let extra: Vec<Quat> = skel.extra_rotations.iter().map(|q| q.as_quat()).collect();
     let key_rotations = |frame: &[Quat]| -> String {
         let root = skel.root_rotation.as_quat();
-        list(std::iter::once(root).chain((1..joint_nodes).map(|node| frame[skel.joint_count - node])).map(quat))
+        list(std::iter::once(root).chain((1..=skel.joint_count).map(|node| frame[skel.joint_count - node])).chain(extra.iter().copied()).map(quat))
     };
     if asset.animations.is_empty() {
         anim_header(&mut s, POSE_ANIMATION);
@@ -234,13 +238,24 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
         let _ = writeln!(
             s,
             "        int[] primvars:skel:jointIndices = [{}] (\n            elementSize = 4\n            interpolation = \"vertex\"\n        )",
-            list(m.joints.iter().flatten().map(|j| j.to_string()))
+            list(
+                m.joints
+                    .iter()
+                    .zip(&m.weights)
+                    .flat_map(|(js, ws)| (0..4).map(move |k| if ws[k] > 0.0 { skel.skin_index(js[k] as usize) } else { 0 }))
+                    .map(|j| j.to_string())
+            )
         );
         let _ = writeln!(
             s,
             "        float[] primvars:skel:jointWeights = [{}] (\n            elementSize = 4\n            interpolation = \"vertex\"\n        )",
             list(m.weights.iter().flatten().map(|w| num(f64::from(*w), MESH_DECIMALS)))
         );
+        if !m.uvs.is_empty() {
+            // USD's st has its origin at the bottom left, glTF's UVs at the top left.
+            let st = list(m.uvs.iter().map(|uv| format!("({}, {})", num(f64::from(uv[0]), MESH_DECIMALS), num(1.0 - f64::from(uv[1]), MESH_DECIMALS))));
+            let _ = writeln!(s, "        texCoord2f[] primvars:st = [{st}] (\n            interpolation = \"vertex\"\n        )");
+        }
         let _ = writeln!(s, "        matrix4d primvars:skel:geomBindTransform = {}", matrix(&DAffine3::IDENTITY));
         if has_morphs {
             let _ = writeln!(s, "        uniform token[] skel:blendShapes = [{morph_tokens}]");
@@ -260,17 +275,18 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
     Ok(s)
 }
 
-/// Joint paths `sacrum`, `sacrum/L5_S1`, … for the first `count` skeleton nodes (parents first).
-fn joint_paths(skel: &crate::pose::Skeleton, count: usize) -> Vec<String> {
-    let mut paths: Vec<String> = Vec::with_capacity(count);
-    for i in 0..count {
+/// Joint paths `sacrum`, `sacrum/L5_S1`, … of the nodes `nodes` (increasing, parents listed before
+/// their children: every node but `head`).
+fn joint_paths(skel: &crate::pose::Skeleton, nodes: &[usize]) -> Vec<String> {
+    let mut by_node: Vec<Option<String>> = vec![None; skel.len()];
+    for &i in nodes {
         let p = match skel.parents[i] {
-            Some(p) => format!("{}/{}", paths[p], skel.names[i]),
+            Some(p) => format!("{}/{}", by_node[p].as_deref().expect("parents are joints listed first"), skel.names[i]),
             None => skel.names[i].clone(),
         };
-        paths.push(p);
+        by_node[i] = Some(p);
     }
-    paths
+    nodes.iter().map(|&i| by_node[i].clone().expect("set above")).collect()
 }
 
 /// USD prim names for clips or morphs: valid identifiers (other characters become `_`, a leading digit

@@ -95,8 +95,9 @@ fn shards_partition_the_jobs() {
     assert!("0/3".parse::<Shard>().is_err() && "4/3".parse::<Shard>().is_err() && "x".parse::<Shard>().is_err());
 }
 
-/// `weights` is a matrix axis like `statures` (their cross product), named `-w{kg}`; a heavier body is
-/// wider in its POSITION bounds at the same stature; a weight the rig's sample lacks fails that job alone.
+/// `weights` is a matrix axis like `statures` (their cross product), named `-w{kg}`; a heavier body (the
+/// torso asset, whose sections are the rig's measurements) is wider in its POSITION bounds at the same
+/// stature; a weight the rig's sample lacks fails that job alone.
 #[test]
 fn weights_cross_statures_and_widen_the_body() {
     let m: Manifest =
@@ -121,7 +122,7 @@ fn weights_cross_statures_and_widen_the_body() {
     let mf = write(
         dir.path(),
         "w.json",
-        r#"{"fps": 5, "entries": [{"name": "light", "rig": "male-95", "weight": 65}, {"name": "heavy", "rig": "male-95", "weight": 120},
+        r#"{"fps": 5, "body": "torso", "entries": [{"name": "light", "rig": "male-95", "weight": 65}, {"name": "heavy", "rig": "male-95", "weight": 120},
             {"name": "absurd", "rig": "male-95", "weight": 250}]}"#,
     );
     let out = dir.path().join("o");

@@ -205,3 +205,50 @@ fn bind_rejects_bad_input() {
     ch.bones.push(bind::Bone { name: "x".into(), parent: Some(500), rest: DAffine3::from_translation(DVec3::ZERO) });
     assert!(bind::bind(&ch, &fig.spine, &rig, &opts).is_err());
 }
+
+/// The default asset is the whole figure: the vertebral chain under its names, `head` the end site, the
+/// neck, skull and limb bones, UVs and one skin over every node but `head`, corrective morphs on smooth
+/// skin; its `.usda` has the same joints (every bone but `head`) with UVs as `primvars:st`; a posed
+/// `.glb` stays under 3 MB.
+#[test]
+fn figure_is_the_default_asset_in_gltf_and_usd() {
+    let dir = tempfile::tempdir().unwrap();
+    let (glb, usda) = (dir.path().join("fig.glb"), dir.path().join("fig.usda"));
+    run_ok(&["pose", "--rig", "male-95", "--target", "-52,58,-7", "-o", glb.to_str().unwrap(), "-o", usda.to_str().unwrap()]);
+    let (doc, _, _) = gltf::import(&glb).unwrap();
+    let names: Vec<String> = doc.nodes().map(|n| n.name().unwrap_or("").to_string()).collect();
+    let rig = Rig::resolve("male-95").unwrap();
+    let n = rig.joints.len();
+    assert_eq!(names[0], "sacrum");
+    assert_eq!(names[n + 1], "head");
+    for (j, joint) in rig.joints.iter().enumerate() {
+        assert_eq!(names[n - j], joint.name);
+    }
+    let bones = ["neck", "skull", "clavicle_l", "upperarm_r", "lowerarm_l", "hand_r", "thigh_l", "calf_r", "foot_l", "ball_r"];
+    for b in bones {
+        assert!(names.iter().any(|x| x == b), "{b} missing");
+    }
+    let skin = doc.skins().next().unwrap();
+    let joints: Vec<String> = skin.joints().map(|j| j.name().unwrap().to_string()).collect();
+    assert_eq!(joints.len(), names.len() - 2, "every node but head (and the mesh node) is a skin joint");
+    assert!(!joints.contains(&"head".to_string()));
+    let mesh = doc.meshes().next().unwrap();
+    let prim = mesh.primitives().next().unwrap();
+    assert!(prim.get(&gltf::Semantic::TexCoords(0)).is_some());
+    let targets = mesh.extras().as_ref().map(|e| e.get().to_string()).unwrap_or_default();
+    for j in &rig.joints {
+        assert!(targets.contains(&format!("\"flex_{}\"", j.name)) && targets.contains(&format!("\"ext_{}\"", j.name)), "{targets}");
+    }
+    assert!(prim.morph_targets().count() >= 2 * n, "flex_/ext_ per joint");
+    assert!(std::fs::metadata(&glb).unwrap().len() < 3_000_000);
+    let text = std::fs::read_to_string(&usda).unwrap();
+    assert!(text.contains("texCoord2f[] primvars:st"));
+    let line = text.lines().find(|l| l.trim_start().starts_with("uniform token[] joints")).unwrap();
+    assert_eq!(line.matches('"').count() / 2, joints.len(), "{line}");
+    assert!(line.contains("/C7_T1/neck\"") && line.contains("/clavicle_l/upperarm_l\"") && !line.contains("head\""), "{line}");
+    // `--body torso` keeps the torso-only asset on the bare chain.
+    let t = dir.path().join("torso.glb");
+    run_ok(&["pose", "--rig", "male-95", "--body", "torso", "-o", t.to_str().unwrap()]);
+    let (doc, _, _) = gltf::import(&t).unwrap();
+    assert_eq!(doc.nodes().count(), n + 3, "sacrum, the joints, head and the mesh node");
+}
