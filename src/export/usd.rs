@@ -46,7 +46,7 @@ use glam::{DAffine3, DVec3, Quat};
 
 use crate::asset::Asset;
 use crate::error::{Error, Kind, Result};
-use crate::io::{write_atomic, write_error};
+use crate::io::write_error;
 use crate::pose::sums;
 
 /// Decimals of quaternion components and matrix entries.
@@ -73,31 +73,65 @@ pub const POSE_ANIMATION: &str = "pose";
 
 /// Writes `asset` as a `.usda` file at `path`, atomically (whole or not at all).
 pub fn write_usda_file(path: &Path, asset: &Asset) -> Result<()> {
-    let text = usda_text(asset, &path.display().to_string())?;
-    write_atomic(path, |w| w.write_all(text.as_bytes()).map_err(write_error(path)))
+    crate::io::commit(vec![stage_usda_file(path, asset)?])
 }
 
-/// Stages a `.usda` file (see [`crate::io::stage`]).
+/// Stages a `.usda` file (see [`crate::io::stage`]): the asset is checked first, then the text is
+/// streamed into the temporary file (never held whole in memory).
 pub fn stage_usda_file(path: &Path, asset: &Asset) -> Result<crate::io::Staged> {
-    let text = usda_text(asset, &path.display().to_string())?;
-    crate::io::stage(path, |w| w.write_all(text.as_bytes()).map_err(write_error(path)))
+    let file = path.display().to_string();
+    check(asset, &file)?;
+    crate::io::stage(path, |w| stream(w, asset, path))
 }
 
 /// Writes `asset` as USD text (`.usda`) into `w`. Nothing is written if the asset is inconsistent.
 pub fn write_usda(mut w: impl Write, asset: &Asset) -> Result<()> {
-    let text = usda_text(asset, "USD output")?;
-    let stream = Path::new("(USD output stream)");
-    w.write_all(text.as_bytes()).map_err(write_error(stream))?;
-    w.flush().map_err(write_error(stream))
+    check(asset, "USD output")?;
+    stream(&mut w, asset, Path::new("(USD output stream)"))
 }
 
 /// The whole `.usda` text of `asset`; `file` names the output in errors.
 pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
+    check(asset, file)?;
+    let mut s = String::with_capacity(1 << 16);
+    usda_to(&mut s, asset);
+    Ok(s)
+}
+
+/// Streams the text through a buffer into `w`; `path` names it in write errors.
+fn stream(w: &mut dyn Write, asset: &Asset, path: &Path) -> Result<()> {
+    let mut out = IoText { w: std::io::BufWriter::with_capacity(1 << 16, w), error: None };
+    usda_to(&mut out, asset);
+    if let Some(e) = out.error.take() {
+        return Err(write_error(path)(e));
+    }
+    out.w.flush().map_err(write_error(path))
+}
+
+/// `fmt::Write` over an `io::Write` that keeps the first I/O error (the text writer ignores
+/// `fmt::Error`s; the caller reads `error` at the end).
+struct IoText<W: Write> {
+    w: W,
+    error: Option<std::io::Error>,
+}
+
+impl<W: Write> std::fmt::Write for IoText<W> {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        if self.error.is_some() {
+            return Err(std::fmt::Error);
+        }
+        self.w.write_all(s.as_bytes()).map_err(|e| {
+            self.error = Some(e);
+            std::fmt::Error
+        })
+    }
+}
+
+/// Everything the USD writer relies on: [`Asset::validate`] and joint names that are USD identifiers.
+fn check(asset: &Asset, file: &str) -> Result<()> {
     asset.validate(file)?;
     let skel = &asset.skeleton;
-    // The Skeleton's joints: every node but the `head` end site, in node order.
-    let skin: Vec<usize> = skel.skin_nodes().collect();
-    if let Some(j) = skin.iter().map(|&i| &skel.names[i]).find(|j| !is_identifier(j)) {
+    if let Some(j) = skel.skin_nodes().map(|i| &skel.names[i]).find(|j| !is_identifier(j)) {
         return Err(Error::at(
             file,
             "skeleton.names",
@@ -108,6 +142,14 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
             ),
         ));
     }
+    Ok(())
+}
+
+/// Writes the text of a checked asset into `s` (errors of `s` are the caller's to read).
+fn usda_to(s: &mut impl std::fmt::Write, asset: &Asset) {
+    let skel = &asset.skeleton;
+    // The Skeleton's joints: every node but the `head` end site, in node order.
+    let skin: Vec<usize> = skel.skin_nodes().collect();
     let names = identifiers(asset.animations.iter().map(|a| a.name.as_str()));
     let morph_tokens = list(asset.morphs.iter().map(|m| quote(&m.name)));
     let morph_prims = identifiers(asset.morphs.iter().map(|m| m.name.as_str()));
@@ -115,14 +157,13 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
     let tcps = asset.animations.first().map_or(STATIC_FPS, |a| a.fps);
     let end = asset.animations.iter().map(|a| time_code(a.frames().saturating_sub(1), a.fps, tcps)).fold(0.0, f64::max);
 
-    let mut s = String::with_capacity(1 << 16);
-    s.push_str("#usda 1.0\n(\n");
-    s.push_str("    doc = \"spinerig: Monheit & Badler (1991) spine and torso; angles in degrees\"\n");
+    let _ = s.write_str("#usda 1.0\n(\n");
+    let _ = s.write_str("    doc = \"spinerig: Monheit & Badler (1991) spine and torso; angles in degrees\"\n");
     let _ = writeln!(s, "    defaultPrim = \"{ROOT_PRIM}\"");
-    s.push_str("    upAxis = \"Y\"\n    metersPerUnit = 1\n");
+    let _ = s.write_str("    upAxis = \"Y\"\n    metersPerUnit = 1\n");
     let _ = writeln!(s, "    timeCodesPerSecond = {tcps}\n    framesPerSecond = {tcps}");
     let _ = writeln!(s, "    startTimeCode = 0\n    endTimeCode = {}", num(end, TIME_DECIMALS));
-    s.push_str(")\n\n");
+    let _ = s.write_str(")\n\n");
 
     let _ = writeln!(s, "def SkelRoot \"{ROOT_PRIM}\"\n{{");
     let _ = writeln!(s, "    custom string spinerig:rig = {}", quote(&asset.rig.name));
@@ -160,11 +201,10 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
     let joint_tokens = list(paths.iter().map(|p| quote(p)));
     let translations = list(skin.iter().map(|&i| vec3(skel.offsets[i], LEN_DECIMALS)));
     let scales = list(skin.iter().map(|_| "(1, 1, 1)".to_string()));
-    let anim_header = |s: &mut String, name: &str| {
-        let _ = writeln!(s, "\n        def SkelAnimation \"{name}\"\n        {{");
-        let _ = writeln!(s, "            uniform token[] joints = [{joint_tokens}]");
-        let _ = writeln!(s, "            float3[] translations = [{translations}]");
-        let _ = writeln!(s, "            half3[] scales = [{scales}]");
+    let anim_header = |name: &str| {
+        format!(
+            "\n        def SkelAnimation \"{name}\"\n        {{\n            uniform token[] joints = [{joint_tokens}]\n            float3[] translations = [{translations}]\n            half3[] scales = [{scales}]\n"
+        )
     };
     // Local rotations of the written joints at one key: the sacrum's fixed tilt, the rig joints bottom
     // to top (rig order reversed), then the extra bones' fixed rotations, as f32 like the glTF.
@@ -174,7 +214,7 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
         list(std::iter::once(root).chain((1..=skel.joint_count).map(|node| frame[skel.joint_count - node])).chain(extra.iter().copied()).map(quat))
     };
     if asset.animations.is_empty() {
-        anim_header(&mut s, POSE_ANIMATION);
+        let _ = s.write_str(&anim_header(POSE_ANIMATION));
         let frame: Vec<Quat> = asset.pose.iter().map(|a| crate::pose::joint_rotation(*a).as_quat()).collect();
         // Default values, plus the same values as one time sample at 0: Blender 5.0's USD importer
         // ignores a SkelAnimation's defaults (the armature stays at rest) but imports a one-key action.
@@ -190,33 +230,33 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
             let _ = writeln!(s, "            float[] blendShapeWeights = [{w}]");
             let _ = writeln!(s, "            float[] blendShapeWeights.timeSamples = {{\n                0: [{w}],\n            }}");
         }
-        s.push_str("        }\n");
+        let _ = s.write_str("        }\n");
     }
     for (anim, name) in asset.animations.iter().zip(&names) {
-        anim_header(&mut s, name);
+        let _ = s.write_str(&anim_header(name));
         let _ = writeln!(s, "            custom string spinerig:clip = {}", quote(&anim.name));
-        s.push_str("            quatf[] rotations.timeSamples = {\n");
+        let _ = s.write_str("            quatf[] rotations.timeSamples = {\n");
         for k in 0..anim.frames() {
             let _ = writeln!(s, "                {}: [{}],", num(time_code(k, anim.fps, tcps), TIME_DECIMALS), key_rotations(anim.frame(k)));
         }
-        s.push_str("            }\n");
-        s.push_str("            custom double3 spinerig:target.timeSamples = {\n");
+        let _ = s.write_str("            }\n");
+        let _ = s.write_str("            custom double3 spinerig:target.timeSamples = {\n");
         for (k, t) in anim.targets.iter().enumerate() {
             let _ = writeln!(s, "                {}: {},", num(time_code(k, anim.fps, tcps), TIME_DECIMALS), angles3(*t));
         }
-        s.push_str("            }\n");
+        let _ = s.write_str("            }\n");
         if has_morphs {
             let _ = writeln!(s, "            uniform token[] blendShapes = [{morph_tokens}]");
-            s.push_str("            float[] blendShapeWeights.timeSamples = {\n");
+            let _ = s.write_str("            float[] blendShapeWeights.timeSamples = {\n");
             for k in 0..anim.frames() {
                 let w = weights(&asset.animation_morph_weights(anim, k));
                 let _ = writeln!(s, "                {}: [{w}],", num(time_code(k, anim.fps, tcps), TIME_DECIMALS));
             }
-            s.push_str("            }\n");
+            let _ = s.write_str("            }\n");
         }
-        s.push_str("        }\n");
+        let _ = s.write_str("        }\n");
     }
-    s.push_str("    }\n");
+    let _ = s.write_str("    }\n");
 
     // Torso mesh (omitted when the asset has none).
     let m = &asset.torso;
@@ -224,8 +264,8 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
         let (lo, hi) =
             m.positions.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.min(p.as_dvec3()), hi.max(p.as_dvec3())));
         let _ = writeln!(s, "\n    def Mesh \"{MESH_PRIM}\" (\n        prepend apiSchemas = [\"SkelBindingAPI\"]\n    )\n    {{");
-        s.push_str("        uniform token subdivisionScheme = \"none\"\n");
-        s.push_str("        uniform token orientation = \"rightHanded\"\n");
+        let _ = s.write_str("        uniform token subdivisionScheme = \"none\"\n");
+        let _ = s.write_str("        uniform token orientation = \"rightHanded\"\n");
         let _ = writeln!(s, "        float3[] extent = [{}, {}]", vec3(lo, MESH_DECIMALS), vec3(hi, MESH_DECIMALS));
         let _ = writeln!(s, "        int[] faceVertexCounts = [{}]", list((0..m.indices.len() / 3).map(|_| "3".to_string())));
         let _ = writeln!(s, "        int[] faceVertexIndices = [{}]", list(m.indices.iter().map(|i| i.to_string())));
@@ -267,12 +307,11 @@ pub fn usda_text(asset: &Asset, file: &str) -> Result<String> {
             let _ = writeln!(s, "\n        def BlendShape \"{prim}\"\n        {{");
             let _ = writeln!(s, "            uniform vector3f[] offsets = [{}]", list(m.offsets.iter().map(|o| vec3(o.as_dvec3(), MESH_DECIMALS))));
             let _ = writeln!(s, "            uniform int[] pointIndices = [{}]", list(m.indices.iter().map(|i| i.to_string())));
-            s.push_str("        }\n");
+            let _ = s.write_str("        }\n");
         }
-        s.push_str("    }\n");
+        let _ = s.write_str("    }\n");
     }
-    s.push_str("}\n");
-    Ok(s)
+    let _ = s.write_str("}\n");
 }
 
 /// Joint paths `sacrum`, `sacrum/L5_S1`, … of the nodes `nodes` (increasing, parents listed before
