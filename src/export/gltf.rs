@@ -171,13 +171,46 @@ pub fn plan(asset: &Asset) -> Result<Plan> {
         ));
     }
     let rig = &asset.rig;
-    let skel = &asset.skeleton;
-    let n = skel.joint_count;
     let mut root = json::Root { asset: json::Asset { generator: Some(GENERATOR.into()), version: "2.0".into(), ..Default::default() }, ..Default::default() };
     let buffer = root.push(json::Buffer { byte_length: USize64(0), name: None, uri: None, extensions: None, extras: None });
     let mut layout = Layout { sections: Vec::new(), total: 0 };
 
-    // Skeleton nodes: translation = offset, rotation = the static pose's local rotation.
+    push_nodes(&mut root, asset);
+    let mut scene_nodes = vec![json::Index::new(0)];
+    // The torso node when it has morph targets (animations then key their weights).
+    let mut morph_node = None;
+
+    if !asset.torso.positions.is_empty() {
+        let node = push_mesh(&mut root, &mut layout, buffer, asset);
+        scene_nodes.push(node);
+        if !asset.morphs.is_empty() {
+            morph_node = Some(node);
+        }
+    }
+
+    for a in 0..asset.animations.len() {
+        push_animation(&mut root, &mut layout, buffer, asset, a, morph_node);
+    }
+
+    root.buffers[0].byte_length = USize64(layout.total);
+    if layout.total == 0 {
+        root.buffers.clear();
+    }
+    let scene = root.push(json::Scene {
+        name: Some(rig.name.clone()),
+        nodes: scene_nodes,
+        extras: raw(&json!({ "rig": rig.name, "sums": sums(&asset.pose) })),
+        extensions: None,
+    });
+    root.scene = Some(scene);
+    Ok(Plan { root, layout })
+}
+
+/// The skeleton's nodes, parents first: translation = offset, rotation = the static pose's local
+/// rotation; joint nodes carry their limits and rest in `extras`, `head` is marked as the end site.
+fn push_nodes(root: &mut json::Root, asset: &Asset) {
+    let rig = &asset.rig;
+    let skel = &asset.skeleton;
     let locals = skel.local_rotations(&asset.pose);
     #[allow(clippy::needless_range_loop)]
     for i in 0..skel.len() {
@@ -205,196 +238,191 @@ pub fn plan(asset: &Asset) -> Result<Plan> {
             ..Default::default()
         });
     }
-    let mut scene_nodes = vec![json::Index::new(0)];
-    // The torso node when it has morph targets (animations then key their weights).
-    let mut morph_node = None;
+}
 
-    // Skinned mesh.
+/// The skinned mesh (attributes, material, morph targets, skin) and its node.
+fn push_mesh(root: &mut json::Root, layout: &mut Layout, buffer: json::Index<json::Buffer>, asset: &Asset) -> json::Index<json::Node> {
+    let skel = &asset.skeleton;
     let t = &asset.torso;
     let v = t.positions.len();
-    if v > 0 {
-        let sj = skin_joints(asset);
-        let ibm_off = layout.push(Section::InverseBinds, sj as u64 * 64);
-        let ibm_view = view(&mut root, buffer, ibm_off, sj as u64 * 64, None, "inverse binds");
-        let ibm = root.push(accessor(ibm_view, sj, json::accessor::ComponentType::F32, json::accessor::Type::Mat4, "inverse binds"));
+    let sj = skin_joints(asset);
+    let ibm_off = layout.push(Section::InverseBinds, sj as u64 * 64);
+    let ibm_view = view(root, buffer, ibm_off, sj as u64 * 64, None, "inverse binds");
+    let ibm = root.push(accessor(ibm_view, sj, json::accessor::ComponentType::F32, json::accessor::Type::Mat4, "inverse binds"));
 
-        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-        for p in &t.positions {
-            lo = lo.min(*p);
-            hi = hi.max(*p);
-        }
-        let vb = |root: &mut json::Root, layout: &mut Layout, s: Section, stride: u64, name: &str| {
-            let off = layout.push(s, v as u64 * stride);
-            view(root, buffer, off, v as u64 * stride, Some(json::buffer::Target::ArrayBuffer), name)
-        };
-        let pos_view = vb(&mut root, &mut layout, Section::Positions, 12, "positions");
-        let mut pos = accessor(pos_view, v, json::accessor::ComponentType::F32, json::accessor::Type::Vec3, "positions");
-        pos.min = Some(json!(lo.to_array()));
-        pos.max = Some(json!(hi.to_array()));
-        let pos = root.push(pos);
-        let nrm_view = vb(&mut root, &mut layout, Section::Normals, 12, "normals");
-        let nrm = root.push(accessor(nrm_view, v, json::accessor::ComponentType::F32, json::accessor::Type::Vec3, "normals"));
-        let uv = (!t.uvs.is_empty()).then(|| {
-            let uv_view = vb(&mut root, &mut layout, Section::Uvs, 8, "uvs");
-            root.push(accessor(uv_view, v, json::accessor::ComponentType::F32, json::accessor::Type::Vec2, "uvs"))
-        });
-        let wide_joints = sj > 256;
-        let (jct, jsize) = if wide_joints { (json::accessor::ComponentType::U16, 8) } else { (json::accessor::ComponentType::U8, 4) };
-        let jnt_view = vb(&mut root, &mut layout, Section::Joints(wide_joints), jsize, "joints");
-        let jnt = root.push(accessor(jnt_view, v, jct, json::accessor::Type::Vec4, "joints"));
-        let wgt_view = vb(&mut root, &mut layout, Section::Weights, 16, "weights");
-        let wgt = root.push(accessor(wgt_view, v, json::accessor::ComponentType::F32, json::accessor::Type::Vec4, "weights"));
-        let wide_idx = v > u16::MAX as usize;
-        let (ict, isize) = if wide_idx { (json::accessor::ComponentType::U32, 4) } else { (json::accessor::ComponentType::U16, 2) };
-        let ilen = t.indices.len() as u64 * isize;
-        let idx_off = layout.push(Section::Indices(wide_idx), ilen);
-        let idx_view = view(&mut root, buffer, idx_off, ilen, Some(json::buffer::Target::ElementArrayBuffer), "indices");
-        let idx = root.push(accessor(idx_view, t.indices.len(), ict, json::accessor::Type::Scalar, "indices"));
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for p in &t.positions {
+        lo = lo.min(*p);
+        hi = hi.max(*p);
+    }
+    let vb = |root: &mut json::Root, layout: &mut Layout, s: Section, stride: u64, name: &str| {
+        let off = layout.push(s, v as u64 * stride);
+        view(root, buffer, off, v as u64 * stride, Some(json::buffer::Target::ArrayBuffer), name)
+    };
+    let pos_view = vb(root, layout, Section::Positions, 12, "positions");
+    let mut pos = accessor(pos_view, v, json::accessor::ComponentType::F32, json::accessor::Type::Vec3, "positions");
+    pos.min = Some(json!(lo.to_array()));
+    pos.max = Some(json!(hi.to_array()));
+    let pos = root.push(pos);
+    let nrm_view = vb(root, layout, Section::Normals, 12, "normals");
+    let nrm = root.push(accessor(nrm_view, v, json::accessor::ComponentType::F32, json::accessor::Type::Vec3, "normals"));
+    let uv = (!t.uvs.is_empty()).then(|| {
+        let uv_view = vb(root, layout, Section::Uvs, 8, "uvs");
+        root.push(accessor(uv_view, v, json::accessor::ComponentType::F32, json::accessor::Type::Vec2, "uvs"))
+    });
+    let wide_joints = sj > 256;
+    let (jct, jsize) = if wide_joints { (json::accessor::ComponentType::U16, 8) } else { (json::accessor::ComponentType::U8, 4) };
+    let jnt_view = vb(root, layout, Section::Joints(wide_joints), jsize, "joints");
+    let jnt = root.push(accessor(jnt_view, v, jct, json::accessor::Type::Vec4, "joints"));
+    let wgt_view = vb(root, layout, Section::Weights, 16, "weights");
+    let wgt = root.push(accessor(wgt_view, v, json::accessor::ComponentType::F32, json::accessor::Type::Vec4, "weights"));
+    let wide_idx = v > u16::MAX as usize;
+    let (ict, isize) = if wide_idx { (json::accessor::ComponentType::U32, 4) } else { (json::accessor::ComponentType::U16, 2) };
+    let ilen = t.indices.len() as u64 * isize;
+    let idx_off = layout.push(Section::Indices(wide_idx), ilen);
+    let idx_view = view(root, buffer, idx_off, ilen, Some(json::buffer::Target::ElementArrayBuffer), "indices");
+    let idx = root.push(accessor(idx_view, t.indices.len(), ict, json::accessor::Type::Scalar, "indices"));
 
-        let material = root.push(json::Material {
-            name: Some("torso".into()),
-            double_sided: true,
-            pbr_metallic_roughness: json::material::PbrMetallicRoughness {
-                base_color_factor: json::material::PbrBaseColorFactor([0.80, 0.62, 0.52, 1.0]),
-                metallic_factor: json::material::StrengthFactor(0.0),
-                roughness_factor: json::material::StrengthFactor(0.7),
-                ..Default::default()
-            },
+    let material = root.push(json::Material {
+        name: Some("torso".into()),
+        double_sided: true,
+        pbr_metallic_roughness: json::material::PbrMetallicRoughness {
+            base_color_factor: json::material::PbrBaseColorFactor([0.80, 0.62, 0.52, 1.0]),
+            metallic_factor: json::material::StrengthFactor(0.0),
+            roughness_factor: json::material::StrengthFactor(0.7),
             ..Default::default()
-        });
-        // Corrective morph targets: sparse POSITION accessors (implicit zeros, no base bufferView).
-        let mut targets = Vec::new();
-        if !asset.morphs.is_empty() {
-            let wide = v > u16::MAX as usize;
-            let (ict, isize) = if wide { (json::accessor::ComponentType::U32, 4) } else { (json::accessor::ComponentType::U16, 2) };
-            let ms = &asset.morphs;
-            let ilen: u64 = (0..ms.len()).filter(|&m| !shares_indices(ms, m)).map(|m| pad4(ms[m].indices.len() as u64 * isize)).sum();
-            let vlen: u64 = asset.morphs.iter().map(|m| m.indices.len() as u64 * 12).sum();
-            let i_off = layout.push(Section::MorphIndices(wide), ilen);
-            let i_view = view(&mut root, buffer, i_off, ilen, None, "morph indices");
-            let v_off = layout.push(Section::MorphValues, vlen);
-            let v_view = view(&mut root, buffer, v_off, vlen, None, "morph offsets");
-            let (mut next_io, mut io, mut vo) = (0u64, 0u64, 0u64);
-            for (k, m) in ms.iter().enumerate() {
-                let c = m.indices.len();
-                if !shares_indices(ms, k) {
-                    io = next_io;
-                    next_io += pad4(c as u64 * isize);
-                }
-                // min/max over every vertex: the listed offsets and, unless all are listed, the zeros.
-                let (mut lo, mut hi) = if c < v { (Vec3::ZERO, Vec3::ZERO) } else { (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)) };
-                for o in &m.offsets {
-                    lo = lo.min(*o);
-                    hi = hi.max(*o);
-                }
-                let mut acc = accessor(i_view, v, json::accessor::ComponentType::F32, json::accessor::Type::Vec3, &m.name);
-                acc.buffer_view = None;
-                acc.min = Some(json!(lo.to_array()));
-                acc.max = Some(json!(hi.to_array()));
-                acc.sparse = Some(json::accessor::sparse::Sparse {
-                    count: USize64(c as u64),
-                    indices: json::accessor::sparse::Indices {
-                        buffer_view: i_view,
-                        byte_offset: USize64(io),
-                        component_type: Valid(json::accessor::IndexComponentType(ict)),
-                        extensions: None,
-                        extras: None,
-                    },
-                    values: json::accessor::sparse::Values { buffer_view: v_view, byte_offset: USize64(vo), extensions: None, extras: None },
-                    extensions: None,
-                    extras: None,
-                });
-                vo += c as u64 * 12;
-                targets.push(json::mesh::MorphTarget { positions: Some(root.push(acc)), normals: None, tangents: None });
-            }
+        },
+        ..Default::default()
+    });
+    let targets = push_morph_targets(root, layout, buffer, asset);
+    let mut attributes = BTreeMap::new();
+    attributes.insert(Valid(json::mesh::Semantic::Positions), pos);
+    attributes.insert(Valid(json::mesh::Semantic::Normals), nrm);
+    if let Some(uv) = uv {
+        attributes.insert(Valid(json::mesh::Semantic::TexCoords(0)), uv);
+    }
+    attributes.insert(Valid(json::mesh::Semantic::Joints(0)), jnt);
+    attributes.insert(Valid(json::mesh::Semantic::Weights(0)), wgt);
+    let mesh = root.push(json::Mesh {
+        name: Some(TORSO_NODE.into()),
+        primitives: vec![json::mesh::Primitive {
+            attributes,
+            extensions: None,
+            extras: None,
+            indices: Some(idx),
+            material: Some(material),
+            mode: Valid(json::mesh::Mode::Triangles),
+            targets: (!targets.is_empty()).then_some(targets),
+        }],
+        extensions: None,
+        // Blender and three.js name the shape keys from `extras.targetNames`.
+        extras: if asset.morphs.is_empty() { None } else { raw(&json!({ "targetNames": asset.morphs.iter().map(|m| m.name.as_str()).collect::<Vec<_>>() })) },
+        weights: (!asset.morphs.is_empty()).then(|| asset.morph_weights(&asset.pose)),
+    });
+    let skin = root.push(json::Skin {
+        name: Some("spine".into()),
+        inverse_bind_matrices: Some(ibm),
+        joints: skel.skin_nodes().map(|i| json::Index::new(i as u32)).collect(),
+        skeleton: Some(json::Index::new(0)),
+        extensions: None,
+        extras: None,
+    });
+    root.push(json::Node { name: Some(TORSO_NODE.into()), mesh: Some(mesh), skin: Some(skin), ..Default::default() })
+}
+
+/// The corrective shapes as sparse POSITION morph targets (implicit zeros, no base bufferView).
+fn push_morph_targets(root: &mut json::Root, layout: &mut Layout, buffer: json::Index<json::Buffer>, asset: &Asset) -> Vec<json::mesh::MorphTarget> {
+    let mut targets = Vec::new();
+    if asset.morphs.is_empty() {
+        return targets;
+    }
+    let v = asset.torso.positions.len();
+    let wide = v > u16::MAX as usize;
+    let (ict, isize) = if wide { (json::accessor::ComponentType::U32, 4) } else { (json::accessor::ComponentType::U16, 2) };
+    let ms = &asset.morphs;
+    let ilen: u64 = (0..ms.len()).filter(|&m| !shares_indices(ms, m)).map(|m| pad4(ms[m].indices.len() as u64 * isize)).sum();
+    let vlen: u64 = asset.morphs.iter().map(|m| m.indices.len() as u64 * 12).sum();
+    let i_off = layout.push(Section::MorphIndices(wide), ilen);
+    let i_view = view(root, buffer, i_off, ilen, None, "morph indices");
+    let v_off = layout.push(Section::MorphValues, vlen);
+    let v_view = view(root, buffer, v_off, vlen, None, "morph offsets");
+    let (mut next_io, mut io, mut vo) = (0u64, 0u64, 0u64);
+    for (k, m) in ms.iter().enumerate() {
+        let c = m.indices.len();
+        if !shares_indices(ms, k) {
+            io = next_io;
+            next_io += pad4(c as u64 * isize);
         }
-        let mut attributes = BTreeMap::new();
-        attributes.insert(Valid(json::mesh::Semantic::Positions), pos);
-        attributes.insert(Valid(json::mesh::Semantic::Normals), nrm);
-        if let Some(uv) = uv {
-            attributes.insert(Valid(json::mesh::Semantic::TexCoords(0)), uv);
+        // min/max over every vertex: the listed offsets and, unless all are listed, the zeros.
+        let (mut lo, mut hi) = if c < v { (Vec3::ZERO, Vec3::ZERO) } else { (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)) };
+        for o in &m.offsets {
+            lo = lo.min(*o);
+            hi = hi.max(*o);
         }
-        attributes.insert(Valid(json::mesh::Semantic::Joints(0)), jnt);
-        attributes.insert(Valid(json::mesh::Semantic::Weights(0)), wgt);
-        let mesh = root.push(json::Mesh {
-            name: Some(TORSO_NODE.into()),
-            primitives: vec![json::mesh::Primitive {
-                attributes,
+        let mut acc = accessor(i_view, v, json::accessor::ComponentType::F32, json::accessor::Type::Vec3, &m.name);
+        acc.buffer_view = None;
+        acc.min = Some(json!(lo.to_array()));
+        acc.max = Some(json!(hi.to_array()));
+        acc.sparse = Some(json::accessor::sparse::Sparse {
+            count: USize64(c as u64),
+            indices: json::accessor::sparse::Indices {
+                buffer_view: i_view,
+                byte_offset: USize64(io),
+                component_type: Valid(json::accessor::IndexComponentType(ict)),
                 extensions: None,
                 extras: None,
-                indices: Some(idx),
-                material: Some(material),
-                mode: Valid(json::mesh::Mode::Triangles),
-                targets: (!targets.is_empty()).then_some(targets),
-            }],
-            extensions: None,
-            // Blender and three.js name the shape keys from `extras.targetNames`.
-            extras: if asset.morphs.is_empty() {
-                None
-            } else {
-                raw(&json!({ "targetNames": asset.morphs.iter().map(|m| m.name.as_str()).collect::<Vec<_>>() }))
             },
-            weights: (!asset.morphs.is_empty()).then(|| asset.morph_weights(&asset.pose)),
-        });
-        let skin = root.push(json::Skin {
-            name: Some("spine".into()),
-            inverse_bind_matrices: Some(ibm),
-            joints: skel.skin_nodes().map(|i| json::Index::new(i as u32)).collect(),
-            skeleton: Some(json::Index::new(0)),
+            values: json::accessor::sparse::Values { buffer_view: v_view, byte_offset: USize64(vo), extensions: None, extras: None },
             extensions: None,
             extras: None,
         });
-        let node = root.push(json::Node { name: Some(TORSO_NODE.into()), mesh: Some(mesh), skin: Some(skin), ..Default::default() });
-        scene_nodes.push(node);
-        if !asset.morphs.is_empty() {
-            morph_node = Some(node);
-        }
+        vo += c as u64 * 12;
+        targets.push(json::mesh::MorphTarget { positions: Some(root.push(acc)), normals: None, tangents: None });
     }
+    targets
+}
 
-    // Animations.
-    for (a, anim) in asset.animations.iter().enumerate() {
-        let f = anim.frames();
-        let t_off = layout.push(Section::Times(a), f as u64 * 4);
-        let t_view = view(&mut root, buffer, t_off, f as u64 * 4, None, &format!("{} times", anim.name));
-        let mut input = accessor(t_view, f, json::accessor::ComponentType::F32, json::accessor::Type::Scalar, &format!("{} times", anim.name));
-        input.min = Some(json!([key_time(0, anim.fps)]));
-        input.max = Some(json!([key_time(f - 1, anim.fps)]));
-        let input = root.push(input);
-        let per_joint = f as u64 * 16;
-        let r_off = layout.push(Section::Rotations(a), per_joint * n as u64);
-        let r_view = view(&mut root, buffer, r_off, per_joint * n as u64, None, &format!("{} rotations", anim.name));
-        let mut samplers = Vec::with_capacity(n);
-        let mut channels = Vec::with_capacity(n);
-        for node in 1..=n {
-            let mut out = accessor(r_view, f, json::accessor::ComponentType::F32, json::accessor::Type::Vec4, &format!("{} {}", anim.name, skel.names[node]));
-            out.byte_offset = (node > 1).then_some(USize64((node as u64 - 1) * per_joint));
-            let output = root.push(out);
-            linear_channel(&mut samplers, &mut channels, input, output, json::Index::new(node as u32), json::animation::Property::Rotation);
-        }
-        if let Some(node) = morph_node {
-            let m = asset.morphs.len();
-            let len = (f * m) as u64 * 4;
-            let w_off = layout.push(Section::MorphWeights(a), len);
-            let w_view = view(&mut root, buffer, w_off, len, None, &format!("{} morph weights", anim.name));
-            let output =
-                root.push(accessor(w_view, f * m, json::accessor::ComponentType::F32, json::accessor::Type::Scalar, &format!("{} morph weights", anim.name)));
-            linear_channel(&mut samplers, &mut channels, input, output, node, json::animation::Property::MorphTargetWeights);
-        }
-        root.push(json::Animation { name: Some(anim.name.clone()), channels, samplers, extensions: None, extras: animation_extras(anim) });
+/// Animation `a`: one LINEAR rotation channel per joint node and, when the mesh has morph targets
+/// (`morph_node`), one weights channel.
+fn push_animation(
+    root: &mut json::Root,
+    layout: &mut Layout,
+    buffer: json::Index<json::Buffer>,
+    asset: &Asset,
+    a: usize,
+    morph_node: Option<json::Index<json::Node>>,
+) {
+    let anim = &asset.animations[a];
+    let skel = &asset.skeleton;
+    let n = skel.joint_count;
+    let f = anim.frames();
+    let t_off = layout.push(Section::Times(a), f as u64 * 4);
+    let t_view = view(root, buffer, t_off, f as u64 * 4, None, &format!("{} times", anim.name));
+    let mut input = accessor(t_view, f, json::accessor::ComponentType::F32, json::accessor::Type::Scalar, &format!("{} times", anim.name));
+    input.min = Some(json!([key_time(0, anim.fps)]));
+    input.max = Some(json!([key_time(f - 1, anim.fps)]));
+    let input = root.push(input);
+    let per_joint = f as u64 * 16;
+    let r_off = layout.push(Section::Rotations(a), per_joint * n as u64);
+    let r_view = view(root, buffer, r_off, per_joint * n as u64, None, &format!("{} rotations", anim.name));
+    let mut samplers = Vec::with_capacity(n);
+    let mut channels = Vec::with_capacity(n);
+    for node in 1..=n {
+        let mut out = accessor(r_view, f, json::accessor::ComponentType::F32, json::accessor::Type::Vec4, &format!("{} {}", anim.name, skel.names[node]));
+        out.byte_offset = (node > 1).then_some(USize64((node as u64 - 1) * per_joint));
+        let output = root.push(out);
+        linear_channel(&mut samplers, &mut channels, input, output, json::Index::new(node as u32), json::animation::Property::Rotation);
     }
-
-    root.buffers[0].byte_length = USize64(layout.total);
-    if layout.total == 0 {
-        root.buffers.clear();
+    if let Some(node) = morph_node {
+        let m = asset.morphs.len();
+        let len = (f * m) as u64 * 4;
+        let w_off = layout.push(Section::MorphWeights(a), len);
+        let w_view = view(root, buffer, w_off, len, None, &format!("{} morph weights", anim.name));
+        let output =
+            root.push(accessor(w_view, f * m, json::accessor::ComponentType::F32, json::accessor::Type::Scalar, &format!("{} morph weights", anim.name)));
+        linear_channel(&mut samplers, &mut channels, input, output, node, json::animation::Property::MorphTargetWeights);
     }
-    let scene = root.push(json::Scene {
-        name: Some(rig.name.clone()),
-        nodes: scene_nodes,
-        extras: raw(&json!({ "rig": rig.name, "sums": sums(&asset.pose) })),
-        extensions: None,
-    });
-    root.scene = Some(scene);
-    Ok(Plan { root, layout })
+    root.push(json::Animation { name: Some(anim.name.clone()), channels, samplers, extensions: None, extras: animation_extras(anim) });
 }
 
 /// Whether morph `m` has the same sparse indices as morph `m - 1` and so reuses its run of them.
