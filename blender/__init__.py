@@ -36,7 +36,7 @@ _cache = {}
 
 
 def joint_quat(f, a, l):
-    """The contract's joint rotation qy(a)·qx(f)·qz(l), degrees in, glTF frame."""
+    """spinerig's joint rotation qy(a)·qx(f)·qz(l), degrees in, glTF frame."""
     r = math.radians
     return (Quaternion((0, 1, 0), r(a)) @ Quaternion((1, 0, 0), r(f)) @ Quaternion((0, 0, 1), r(l)))
 
