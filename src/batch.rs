@@ -1,31 +1,6 @@
 //! Batch generation: a manifest of rigs, statures, weights, clips and formats expands into jobs, one asset
 //! each, run in parallel (rayon). A bad entry fails alone; identical inputs give byte-identical files.
-//!
-//! # Manifest (JSON)
-//! ```json
-//! {
-//!   "rigs": ["adult-average", "female-5"],
-//!   "statures": {"from": 1.45, "to": 1.95, "count": 1000},
-//!   "weights": [60, 80],
-//!   "clips": ["breathing"],
-//!   "formats": ["glb"],
-//!   "fps": 30, "cycles": 1, "skin": "smooth", "body": "figure",
-//!   "entries": [{"name": "tall-roll", "rig": "male-95", "stature": 1.95, "clips": ["roll", "circle"], "format": "usda"}]
-//! }
-//! ```
-//! The matrix `rigs × statures × weights × clips × formats` gives one asset per combination, named
-//! `{rig}[-s{stature in mm, to 0.01 mm}][-w{weight in kg, to 0.01 kg}]-{clip}.{format}` (`statures` may be a list
-//! of metres, or `from`/`to`/`count` evenly spaced, inclusive; absent = each rig's own stature; `weights` the same
-//! in kilograms, absent = the weight the rig's regression gives at the stature; see [`Rig::with_body`]).
-//! `entries` adds explicit jobs (several clips in
-//! one asset allowed), named `{name}.{format}`. A rig given as a file path is named by its file stem.
-//! Every field but `rigs`/`clips`/`entries` has a default (fps 30, 1 cycle, smooth skin, the whole
-//! figure, glb).
-//!
-//! # Shards
-//! `Shard { index: k, count: n }` (1-based `k`) keeps the jobs whose position in the expanded list is
-//! `≡ k − 1 (mod n)`, so `n` machines given the same manifest and shards `1/n … n/n` produce every asset
-//! exactly once between them.
+//! The manifest format, names and shards: ARCHITECTURE.md, "Batch".
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};

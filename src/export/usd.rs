@@ -1,42 +1,6 @@
-//! USD text stage (`.usda`, UsdSkel) writer, written by spinerig itself (no USD library at build time).
-//!
-//! Layout (ARCHITECTURE.md, "Conventions"):
-//!
-//! ```text
-//! /spinerig                SkelRoot (the stage's defaultPrim); spinerig:rig, spinerig:fps (= timeCodesPerSecond)
-//!   skeleton               Skeleton + SkelBindingAPI: joints, bindTransforms, restTransforms,
-//!                          spinerig:rest, spinerig:limits:min/max (absolute, degrees),
-//!                          spinerig:limitsFromRest:min/max (limits − rest), one double3 per joint,
-//!                          rel skel:animationSource → the first clip
-//!     <clip> …             SkelAnimation per clip (or one named `pose` for a static pose: default
-//!                          values plus the same values as a single time sample at 0, which is what
-//!                          Blender's USD importer needs to show a pose)
-//!   torso                  Mesh + SkelBindingAPI: points, normals, skel:jointIndices/jointWeights,
-//!                          geomBindTransform, rel skel:skeleton; with corrective morphs also
-//!                          skel:blendShapes (the morph names) and rel skel:blendShapeTargets
-//!     <morph> …            BlendShape per morph (smooth skin only): sparse `offsets` + `pointIndices`
-//! ```
-//!
-//! Blend shapes: the asset's corrective morphs ([`crate::corrective`], bind space, applied before
-//! skinning, which is also UsdSkel's order) become one `BlendShape` each, named like the morph (made a
-//! valid, unique identifier). Every SkelAnimation then also carries `uniform token[] blendShapes` (the
-//! same names, the same order) and `float[] blendShapeWeights`, time-sampled at exactly the rotations'
-//! time codes (`Asset::animation_morph_weights` of each key; the static pose: default plus the single
-//! sample at 0, like its rotations). An asset without morphs (the slices skin) is written unchanged.
-//!
-//! Joints: the Skeleton's joints are the glTF skin's joints, in the same order (skeleton node order):
-//! `sacrum`, then the rig joints from `L5_S1` up to the top joint, with paths `sacrum`,
-//! `sacrum/L5_S1`, …, then the figure's neck, skull and limb bones under the joint they hang from
-//! (`…/C7_T1/neck`), with their fixed rotations in every key. The `head` end site is not a UsdSkel
-//! joint (it carries no skin weight and has no rotation of its own); the mesh's joint indices are
-//! therefore the glTF skin's joint indices. UVs, when the mesh has them, are `primvars:st` (origin at
-//! the bottom left, so `t = 1 − v` of glTF's).
-//!
-//! Values: USD matrices are row-vector (translation in the last row), so a glam column becomes a USD
-//! row; quaternions are written `(real, i, j, k)`. Time code `k` of a clip of `fps` keys per second is
-//! `k * timeCodesPerSecond / fps`, with `timeCodesPerSecond` the first clip's rate (so key `k` of the
-//! first clip is time code `k`). Every number is printed with a fixed number of decimals, trailing zeros
-//! trimmed and `-0` printed as `0`, so the same asset always gives the same bytes.
+//! USD text stage (`.usda`, UsdSkel) writer, written by spinerig itself (no USD library at build time),
+//! streamed into any `impl Write`; the same asset always gives the same bytes. Layout, blend shapes, joints
+//! and number formats: ARCHITECTURE.md, "USD writer".
 
 use std::fmt::Write as _;
 use std::io::Write;
