@@ -1,24 +1,8 @@
-//! Corrective shapes: volume-preserving morph targets for the smooth torso.
-//!
-//! The joints sit at the flexion axes, in the posterior part of the body (the paper's spine at the back of
-//! every slice), so the torso's centroid lies in front of every bending axis. Bending forward therefore
-//! shortens the front and the enclosed volume shrinks (−10.5 … −13.4 % with every joint at its flexion limit
-//! under plain linear-blend skinning), bending backward stretches it (+5.0 … +6.3 %). Soft tissue is incompressible:
-//! a real belly swells as the spine flexes. This module adds that swelling as two sparse morph targets per
-//! joint, `flex_<J>` and `ext_<J>`, whose weights follow the joint's flexion:
-//!
-//! ```text
-//! w_flex = max(0, f − rest) / (max − rest),   w_ext = max(0, rest − f) / (rest − min)      (both in [0, 1])
-//! ```
-//!
-//! Shape: a smooth swelling along the bind normals around joint `J`'s seam, reaching [`REACH`]
-//! vertebrae either way along the spine (so the swellings of neighbouring joints overlap into one smooth
-//! field), kept off wherever plain skinning compresses the surface at that limit (pushing a compressed
-//! surface out is what crumples it into a fin) and damped round any fold the paper's Figure poses would
-//! show; see [`build`]. Its scale is fitted so that the joint alone at its limit keeps the volume.
-//! Volume changes at the seams add up nearly linearly, so the built-in clips and the Figure poses stay
-//! within ±1 % (tested with [`crate::meshcheck`]: no new folds, no new self-intersections, ±2 %).
-//! Axial and lateral bending change the volume by about 1 % and are not corrected.
+//! Corrective shapes: two sparse, volume-preserving morph targets per joint, `flex_<J>` and `ext_<J>`,
+//! weighted `w_flex = max(0, f − rest) / (max − rest)`, `w_ext = max(0, rest − f) / (rest − min)` (both in
+//! [0, 1]) from the joint's flexion `f`. Each is a smooth swelling along the bind normals within [`REACH`]
+//! vertebrae of the joint, kept off where plain skinning compresses the surface, scaled so that the joint
+//! alone at its limit keeps the volume. Why and how: ARCHITECTURE.md, "Data flow" (correctives).
 
 use glam::{DAffine3, DVec3, Quat, Vec3};
 use rayon::prelude::*;
