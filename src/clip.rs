@@ -14,6 +14,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use crate::bend::{BendParams, BendSpec, bend};
 use crate::error::{Error, FieldPath, Kind, Problem, Result, Source};
 use crate::pose::joint_rotation;
+use crate::reach::Goal;
 use crate::rig::{Angles, Dof, PerDof, Rig, sums};
 
 /// Names of the built-in clips (the paper's examples), shipped as `rigs/clips/<name>.json`.
@@ -110,7 +111,7 @@ pub struct ReachGoal {
     pub site: String,
     /// The point, world metres `[x, y, z]`.
     pub to: [f64; 3],
-    /// A direction, world `[x, y, z]`, the site is to face as well (see [`crate::reach::reach_oriented`]).
+    /// A direction, world `[x, y, z]`, the site is to face as well (see [`crate::reach::Goal::orient`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub orient: Option<[f64; 3]>,
 }
@@ -477,7 +478,7 @@ fn plan_reach(rig: &Rig, mv: &Move, params: BendParams, at: &FieldPath, file: &s
     let to = glam::DVec3::from_array(goal.to);
     let field = at.field("reach");
     let orient = goal.orient.map(glam::DVec3::from_array);
-    let r = match crate::reach::reach_oriented(rig, &rig.rest_pose(), &params, &goal.site, to, orient, file) {
+    let r = match crate::reach::reach(rig, &rig.rest_pose(), &params, &Goal::point(goal.site.as_str(), to).facing(orient), file) {
         Ok(r) => r,
         Err(e) => {
             problems.extend(e.problems().iter().map(|p| p.clone().under(&field)));
@@ -768,7 +769,7 @@ fn range_sums(rig: &Rig, plan: &Plan, key: &PlannedKey, pose: &[Angles]) -> Resu
             let (a, b) = m.params.range();
             let start = match &m.reach {
                 Some(r) => {
-                    let found = crate::reach::reach_oriented_from(rig, pose, &m.params, &r.site, r.to, r.orient, Some(r.target), plan.file.as_str())?;
+                    let found = crate::reach::reach(rig, pose, &m.params, &Goal::point(r.site.as_str(), r.to).facing(r.orient).seeded(r.target), plan.file.as_str())?;
                     if found.distance > REACH_TOLERANCE || found.angle.is_some_and(|a| a > REACH_ANGLE_TOLERANCE) {
                         return Err(Error::at(
                             plan.file.as_str(),

@@ -63,35 +63,37 @@ pub fn site_node(rig: &Rig, skel: &Skeleton, name: &str) -> std::result::Result<
     Ok((skel.node_of_joint(j), rig.joints[j].name.clone()))
 }
 
-/// Finds the target that brings `site` (a site name, see [`site_node`]) closest to `to` for a bend of
-/// `rig` from `current` with `params` (its range, initiator, resistance, zero interpolation and
-/// extensions; its target is ignored). Errors name `source`'s `site` or `to` when they are unusable.
-pub fn reach(rig: &Rig, current: &[Angles], params: &BendParams, site: &str, to: DVec3, source: impl Into<Source>) -> Result<Reach> {
-    reach_from(rig, current, params, site, to, None, source)
+/// What a reach asks for: a site (see [`site_node`]) at a point, optionally facing a direction, and
+/// optionally a target to try first.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Goal {
+    /// Site name: `head`, or a joint by name or index.
+    pub site: String,
+    /// The point the site is to reach, world metres.
+    pub to: DVec3,
+    /// A direction (world, any length but zero) the site's facing direction ([`FACING`] of its frame)
+    /// is to point along as well; `None` for the point alone.
+    pub orient: Option<DVec3>,
+    /// A target, degrees, refined first: when it alone comes within [`REACH_STOP`], the grid search is
+    /// skipped (a clip's key reuses its neighbour's answer this way).
+    pub seed: Option<Angles>,
 }
 
-/// [`reach`] with an orientation goal as well: the site's facing direction ([`FACING`] of its frame)
-/// is to point along `orient` (world, any length but zero). The search minimises
-/// `|site − to|² + (ORIENT_WEIGHT · angle)²` (angle in radians, as the chord `|facing − orient|`), so
-/// with three sums for five conditions it finds the pose meeting both where one exists and the best
-/// compromise otherwise; [`Reach::angle`] reports what is left. Errors name `orient` when it is zero or
-/// not finite.
-pub fn reach_oriented(
-    rig: &Rig,
-    current: &[Angles],
-    params: &BendParams,
-    site: &str,
-    to: DVec3,
-    orient: Option<DVec3>,
-    source: impl Into<Source>,
-) -> Result<Reach> {
-    reach_oriented_from(rig, current, params, site, to, orient, None, source)
-}
+impl Goal {
+    /// The goal of bringing `site` to the point `to` (world metres), with no orientation and no seed.
+    pub fn point(site: impl Into<String>, to: DVec3) -> Self {
+        Self { site: site.into(), to, orient: None, seed: None }
+    }
 
-/// [`reach`], trying `seed` (a target, degrees) first: when refining it alone comes within
-/// [`REACH_STOP`], the grid search is skipped.
-pub fn reach_from(rig: &Rig, current: &[Angles], params: &BendParams, site: &str, to: DVec3, seed: Option<Angles>, source: impl Into<Source>) -> Result<Reach> {
-    reach_oriented_from(rig, current, params, site, to, None, seed, source)
+    /// The same goal, the site facing along `orient` as well (`None` keeps the point alone).
+    pub fn facing(self, orient: Option<DVec3>) -> Self {
+        Self { orient, ..self }
+    }
+
+    /// The same goal, trying the target `seed` (degrees) first.
+    pub fn seeded(self, seed: Angles) -> Self {
+        Self { seed: Some(seed), ..self }
+    }
 }
 
 /// A residual of the search: the site's offset from the point (metres), then the weighted facing error.
@@ -101,25 +103,22 @@ fn norm(r: &Residual) -> f64 {
     r.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
-/// [`reach_oriented`], trying `seed` first as [`reach_from`] does.
-#[allow(clippy::too_many_arguments)]
-pub fn reach_oriented_from(
-    rig: &Rig,
-    current: &[Angles],
-    params: &BendParams,
-    site: &str,
-    to: DVec3,
-    orient: Option<DVec3>,
-    seed: Option<Angles>,
-    source: impl Into<Source>,
-) -> Result<Reach> {
+/// Finds the target that brings the goal's site closest to its point for a bend of `rig` from
+/// `current` with `params` (its range, initiator, resistance, zero interpolation and extensions; its
+/// target is ignored). With an orientation the search minimises `|site − to|² + (ORIENT_WEIGHT ·
+/// angle)²` (angle in radians, as the chord `|facing − orient|`), so with three sums for five
+/// conditions it finds the pose meeting both where one exists and the best compromise otherwise;
+/// [`Reach::angle`] reports what is left. Errors name `source`'s `site`, `to` or `orient` when they
+/// are unusable.
+pub fn reach(rig: &Rig, current: &[Angles], params: &BendParams, goal: &Goal, source: impl Into<Source>) -> Result<Reach> {
     let source = source.into();
     let skel = Skeleton::from_rig(rig);
-    let (node, site_name) = site_node(rig, &skel, site).map_err(|p| Error::Invalid { input: source.clone(), problems: vec![p] })?;
+    let (node, site_name) = site_node(rig, &skel, &goal.site).map_err(|p| Error::Invalid { input: source.clone(), problems: vec![p] })?;
+    let to = goal.to;
     if !to.is_finite() {
         return Err(Error::at(source, "to", Kind::NotFinite, "is not a finite point; give X,Y,Z in metres"));
     }
-    let orient = match orient {
+    let orient = match goal.orient {
         Some(o) if !(o.is_finite() && o.length() > 1e-12) => {
             return Err(Error::at(source, "orient", Kind::OutOfRange, "is not a direction; give X,Y,Z not all zero, e.g. 0,0,1 to face forward"));
         }
@@ -129,17 +128,7 @@ pub fn reach_oriented_from(
     p.ext.free_axial = false;
     p.target = crate::rig::sums(current);
     p.validate(rig.len(), source.clone())?;
-    // The box of targets the active range can reach, per DOF.
-    let (a, b) = p.range();
-    let mut lo = [0.0; 3];
-    let mut hi = [0.0; 3];
-    for d in Dof::ALL {
-        for (i, j) in rig.joints.iter().enumerate() {
-            let [l, h] = if i >= a && i <= b { j.limits[d] } else { [current[i][d]; 2] };
-            lo[d as usize] += l;
-            hi[d as usize] += h;
-        }
-    }
+    let (lo, hi) = target_box(rig, current, &p);
     let mut evals = 0usize;
     let mut eval = |x: [f64; 3]| -> Result<(Residual, BendResult)> {
         evals += 1;
@@ -151,25 +140,54 @@ pub fn reach_oriented_from(
         let f = orient.map_or(DVec3::ZERO, |o| (world.matrix3 * FACING - o) * ORIENT_WEIGHT);
         Ok(([d.x, d.y, d.z, f.x, f.y, f.z], r))
     };
-    let finish = |x: [f64; 3], r: BendResult, evaluations: usize| {
-        let world = skel.pose_world(&r.joints)[node];
-        let facing = (world.matrix3 * FACING).normalize();
-        let angle = orient.map(|o| facing.dot(o).clamp(-1.0, 1.0).acos().to_degrees());
-        let site = world.translation;
-        Reach { site_name: site_name.clone(), target: Angles::from_array(x), site, to, distance: (site - to).length(), bend: r, evaluations, facing, angle }
+    let seeded = match goal.seed {
+        Some(seed) => Some(refine(&mut eval, [0, 1, 2].map(|d| seed.to_array()[d].clamp(lo[d], hi[d])), lo, hi)?).filter(|(d, _)| *d <= REACH_STOP),
+        None => None,
     };
-    if let Some(seed) = seed {
-        let x0 = [0, 1, 2].map(|d| seed.to_array()[d].clamp(lo[d], hi[d]));
-        let (d, x) = refine(&mut eval, x0, lo, hi)?;
-        if d <= REACH_STOP {
-            let (_, r) = eval(x)?;
-            return Ok(finish(x, r, evals));
+    let best = match seeded {
+        Some((_, x)) => x,
+        None => search(&mut eval, crate::rig::sums(current).to_array(), lo, hi)?,
+    };
+    let (_, r) = eval(best)?;
+    let world = skel.pose_world(&r.joints)[node];
+    let facing = (world.matrix3 * FACING).normalize();
+    let site = world.translation;
+    Ok(Reach {
+        site_name,
+        target: Angles::from_array(best),
+        site,
+        to,
+        distance: (site - to).length(),
+        bend: r,
+        evaluations: evals,
+        facing,
+        angle: orient.map(|o| facing.dot(o).clamp(-1.0, 1.0).acos().to_degrees()),
+    })
+}
+
+/// The box of targets (degrees, per DOF) a bend with `p`'s active range can reach from `current`: the
+/// joints inside the range span their limits, the others stay where they are.
+fn target_box(rig: &Rig, current: &[Angles], p: &BendParams) -> ([f64; 3], [f64; 3]) {
+    let (a, b) = p.range();
+    let mut lo = [0.0; 3];
+    let mut hi = [0.0; 3];
+    for d in Dof::ALL {
+        for (i, j) in rig.joints.iter().enumerate() {
+            let [l, h] = if i >= a && i <= b { j.limits[d] } else { [current[i][d]; 2] };
+            lo[d as usize] += l;
+            hi[d as usize] += h;
         }
     }
-    // Coarse grid, keeping the best few.
+    (lo, hi)
+}
+
+/// The global search: the current sums `now` and a coarse grid over `[lo, hi]`, then Levenberg–Marquardt
+/// from the best [`STARTS`] points and, while none has come within [`REACH_STOP`], further ones up to
+/// [`MAX_STARTS`] (a point out of reach costs those refinements, a reachable one rarely needs them).
+/// Returns the best target found.
+fn search(eval: &mut impl FnMut([f64; 3]) -> Result<(Residual, BendResult)>, now: [f64; 3], lo: [f64; 3], hi: [f64; 3]) -> Result<[f64; 3]> {
     let at = |d: usize, k: usize| if GRID > 1 { lo[d] + (hi[d] - lo[d]) * k as f64 / (GRID - 1) as f64 } else { lo[d] };
     let mut seeds: Vec<(f64, [f64; 3])> = Vec::with_capacity(GRID * GRID * GRID + 1);
-    let now = crate::rig::sums(current).to_array();
     let start = [0, 1, 2].map(|d| now[d].clamp(lo[d], hi[d]));
     seeds.push((norm(&eval(start)?.0), start));
     for i in 0..GRID {
@@ -182,13 +200,11 @@ pub fn reach_oriented_from(
     }
     seeds.sort_by(|u, v| u.0.total_cmp(&v.0));
     let mut best = seeds[0];
-    // The best STARTS grid points first; while none has come within REACH_STOP, further ones up to
-    // MAX_STARTS (a point out of reach costs those refinements, a reachable one rarely needs them).
     for (n, &(_, x0)) in seeds.iter().take(MAX_STARTS).enumerate() {
         if n >= STARTS && best.0 <= REACH_STOP {
             break;
         }
-        let (d, x) = refine(&mut eval, x0, lo, hi)?;
+        let (d, x) = refine(eval, x0, lo, hi)?;
         if d < best.0 {
             best = (d, x);
         }
@@ -196,8 +212,7 @@ pub fn reach_oriented_from(
             break;
         }
     }
-    let (_, r) = eval(best.1)?;
-    Ok(finish(best.1, r, evals))
+    Ok(best.1)
 }
 
 /// Levenberg–Marquardt on the residual (`site − to`, then the weighted facing error) over the box

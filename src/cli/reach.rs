@@ -6,6 +6,7 @@ use glam::DVec3;
 use spinerig::bend::ExtensionSpec;
 use spinerig::error::{FieldPath, Source};
 use spinerig::pose::name_angles;
+use spinerig::reach::Goal;
 use spinerig::{Angles, BendSpec};
 
 use super::common::RigArg;
@@ -96,7 +97,7 @@ pub fn run(c: ReachCli) -> Result<()> {
         ext: c.ext,
     };
     let params = spec.resolve(&rig, Angles::ZERO, Source::Arguments, &FieldPath::root()).map_err(|e| rename_to(e.into()))?;
-    let r = spinerig::reach::reach_oriented(&rig, &current, &params, &c.site, c.to, c.orient, Source::Arguments)?;
+    let r = spinerig::reach::reach(&rig, &current, &params, &Goal::point(c.site.as_str(), c.to).facing(c.orient), Source::Arguments)?;
     if c.json {
         let doc = ReachDoc {
             target: r.target.to_array(),

@@ -4,7 +4,7 @@ use glam::DVec3;
 use proptest::prelude::*;
 use spinerig::bend::{BendParams, bend};
 use spinerig::pose::Skeleton;
-use spinerig::reach::reach;
+use spinerig::reach::{Goal, reach};
 use spinerig::rig::{Angles, Dof, Rig};
 
 use crate::common::{run_err, run_ok};
@@ -39,7 +39,7 @@ proptest! {
         } else {
             ("head", head)
         };
-        let out = reach(&rig, &rig.rest_pose(), &p, site, point, "test").unwrap();
+        let out = reach(&rig, &rig.rest_pose(), &p, &Goal::point(site, point), "test").unwrap();
         prop_assert!(out.distance < 1e-3, "{} m left for {point:?} on {}", out.distance, rig.name);
         let again = bend(&rig, &rig.rest_pose(), &BendParams { target: out.target, ..p.clone() }).unwrap();
         let node = if site_joint { skel.node_of_joint(3) } else { skel.head() };
@@ -54,7 +54,7 @@ fn a_point_out_of_reach_gets_the_closest_pose_and_the_distance() {
     let rig = Rig::default_rig();
     let p = BendParams::new(rig.len(), Angles::ZERO);
     let point = DVec3::new(0.0, 3.0, 0.0);
-    let out = reach(&rig, &rig.rest_pose(), &p, "head", point, "test").unwrap();
+    let out = reach(&rig, &rig.rest_pose(), &p, &Goal::point("head", point), "test").unwrap();
     // Straight up, beyond the stature: no target comes closer than the search's, on a fine grid.
     let mut best = f64::INFINITY;
     for i in 0..=10 {
@@ -136,7 +136,7 @@ proptest! {
         let rig = vec![Rig::default_rig(), cervical()].swap_remove(r);
         let p = BendParams::new(rig.len(), Angles::ZERO);
         let (point, facing) = head_pose_at(&rig, &p, f);
-        let out = spinerig::reach::reach_oriented(&rig, &rig.rest_pose(), &p, "head", point, Some(facing * 3.0), "test").unwrap();
+        let out = reach(&rig, &rig.rest_pose(), &p, &Goal::point("head", point).facing(Some(facing * 3.0)), "test").unwrap();
         let angle = out.angle.unwrap();
         prop_assert!(out.distance < 1e-3 && angle < 0.1, "{} m and {angle}° left on {}", out.distance, rig.name);
         prop_assert!((out.facing.dot(facing.normalize()).clamp(-1.0, 1.0).acos().to_degrees() - angle).abs() < 1e-5);
@@ -150,7 +150,7 @@ fn an_unreachable_orientation_reports_the_angle_left() {
     let (point, _) = head_pose_at(&rig, &p, [0.6, 0.5, 0.5]);
     // Facing straight back while the head stays in front of the body: no target turns it so.
     let back = DVec3::new(0.0, 0.0, -1.0);
-    let out = spinerig::reach::reach_oriented(&rig, &rig.rest_pose(), &p, "head", point, Some(back), "test").unwrap();
+    let out = reach(&rig, &rig.rest_pose(), &p, &Goal::point("head", point).facing(Some(back)), "test").unwrap();
     let angle = out.angle.unwrap();
     assert!(angle > 60.0, "{angle}°");
     // The reported angle is that of the reported pose, and the compromise is no worse than the
@@ -159,7 +159,7 @@ fn an_unreachable_orientation_reports_the_angle_left() {
     let again = bend(&rig, &rig.rest_pose(), &BendParams { target: out.target, ..p.clone() }).unwrap();
     let facing = skel.pose_world(&again.joints)[skel.head()].matrix3 * spinerig::reach::FACING;
     assert!((facing.normalize().dot(back).acos().to_degrees() - angle).abs() < 1e-9);
-    let plain = reach(&rig, &rig.rest_pose(), &p, "head", point, "test").unwrap();
+    let plain = reach(&rig, &rig.rest_pose(), &p, &Goal::point("head", point), "test").unwrap();
     let plain_angle = plain.facing.dot(back).acos();
     let cost = |d: f64, a: f64| d * d + (spinerig::reach::ORIENT_WEIGHT * 2.0 * (a / 2.0).sin()).powi(2);
     assert!(cost(out.distance, angle.to_radians()) <= cost(plain.distance, plain_angle) + 1e-9);
