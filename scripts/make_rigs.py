@@ -527,22 +527,87 @@ def percentile(data, sex, column, p):
     return statistics.quantiles([r[column] for r in data[sex]], n=100, method="inclusive")[p - 1]
 
 
-def build(data, name, description, sex, which, rom_scale, rom_source, cervical=False):
-    """One rig. sex: 'male', 'female' or 'pooled'; which: 'mean' or ('P', p) for the p-th stature percentile."""
-    model, _, means = body_model(data, sex)
+def subject(data, model, means, sex, which):
+    """Stature (m), body weight (kg) and the sentence that says where they come from, for 'mean' or ('P', p)."""
     if which == "mean":
         stature_m, weight = means["stature"], means["weight"]
         what = (f"stature {stature_m * 1000:.1f} mm and body weight {weight:.2f} kg are the {SEX_TEXT[sex]} means; "
                 f"every other measurement is the {sex} regression on stature and weight at them (a least-squares fit "
                 f"passes through the means, so each equals the {SEX_TEXT[sex]} mean of that column)")
-    else:
-        p = which[1]
-        stature_m = percentile(data, sex, "stature", p) / 1000.0
-        weight = weight_at(model, stature_m)
-        what = (f"stature {stature_m * 1000:.1f} mm is the {p}th percentile of the {sex} sample (linear interpolation "
-                f"between order statistics); body weight {weight:.2f} kg is the {sex} regression of weight on stature "
-                f"at that stature (weight_on_stature); every other measurement is the {sex} regression on stature and "
-                f"weight (model.measurements) at them")
+        return stature_m, weight, what
+    p = which[1]
+    stature_m = percentile(data, sex, "stature", p) / 1000.0
+    weight = weight_at(model, stature_m)
+    what = (f"stature {stature_m * 1000:.1f} mm is the {p}th percentile of the {sex} sample (linear interpolation "
+            f"between order statistics); body weight {weight:.2f} kg is the {sex} regression of weight on stature "
+            f"at that stature (weight_on_stature); every other measurement is the {sex} regression on stature and "
+            f"weight (model.measurements) at them")
+    return stature_m, weight, what
+
+
+def joint_record(j, k, rom_scale, rom_source):
+    """One joint of the rig: limits, rest, disk height (scaled by k), flexion axis, coupling, posture limits."""
+    total, lat, axi, range_src = ranges(j)
+    share, split_src = flexion_share(j)
+    rest, rest_src = rest_flexion(j)
+    flex, ext = total * share * rom_scale, total * (1 - share) * rom_scale
+    d, disc_src = disc(j.split("_")[1])
+    fa, axis_src = axis(j)
+    limits_src = "+".join(([range_src] if not rom_source else [range_src, "ROM_SCALE"]) + [split_src])
+    record = {
+        "name": j,
+        "limits": {"flexion": [round(rest - ext, 4), round(rest + flex, 4)],
+                   "axial": [round(-axi * rom_scale, 4), round(axi * rom_scale, 4)],
+                   "lateral": [round(-lat * rom_scale, 4), round(lat * rom_scale, 4)]},
+        "rest": {"flexion": round(rest, 4), "axial": 0.0, "lateral": 0.0},
+        "disk_height": round(d / 1000.0 * k, 5),
+        "flexion_axis": fa,
+        "source": {"limits": limits_src, "rest": rest_src, "disk_height": disc_src, "flexion_axis": axis_src},
+    }
+    ratio, coupling_src = coupling(j)
+    record["coupling"] = {"axial_per_lateral": ratio, "source": coupling_src}
+    shrink, posture_src = posture_limits(j)
+    if shrink is not None:
+        record["posture_limits"] = {"axial_shrink_at_flexion_limit": shrink, "source": posture_src}
+    return record
+
+
+def vertebra_records(joints, k):
+    """The vertebra above each joint but the top one: width, height, depth (m, scaled by k)."""
+    vertebrae = []
+    for j in joints[:-1]:
+        v = j["name"].split("_")[1]
+        (w, h, dd), src = body(v)
+        vertebrae.append({"name": v, "size": [round(w / 1000 * k, 5), round(h / 1000 * k, 5), round(dd / 1000 * k, 5)],
+                          "source": src})
+    return vertebrae
+
+
+def anthropometry_record(model, names, joints, vertebrae, stature_m, weight, k):
+    """Stature, weight, the ANSUR II measurements at them, and the heights the stacked column implies."""
+    def column(js, vs):
+        return sum(j["disk_height"] for j in js) + sum(v["size"][1] for v in vs)
+    first_tl = names.index("C7_T1")
+    tl_column = column(joints[first_tl:], [v for v in vertebrae if not v["name"].startswith("C")])
+    cervical_column = column(joints[:first_tl], [v for v in vertebrae if v["name"].startswith("C")])
+    measured = {f: round(predict(model, f, stature_m, weight), 5) for f, _ in MEASUREMENTS}
+    t7 = next(v for v in vertebrae if v["name"] == "T7")
+    return {
+        "stature": round(stature_m, 5),
+        "weight_kg": round(weight, 3),
+        "sacrum_height": round(measured["cervicale_height"] - tl_column, 5),
+        "head_height": round(stature_m - measured["cervicale_height"] - cervical_column, 5),
+        "back_depth": round(t7["size"][2] / 2 + 0.060 * k, 5),
+        **measured,
+        "source": "ANSUR2+BODY+SCALED+BACK",
+        "model": model,
+    }
+
+
+def build(data, name, description, sex, which, rom_scale, rom_source, cervical=False):
+    """One rig. sex: 'male', 'female' or 'pooled'; which: 'mean' or ('P', p) for the p-th stature percentile."""
+    model, _, means = body_model(data, sex)
+    stature_m, weight, what = subject(data, model, means, sex, which)
     k = stature_m / means["stature"]
     sources = dict(SOURCES)
     sources["BODY"] = (f"ANSUR II public data, {SEX_TEXT[sex]} ({model['count']} subjects): {what}. Columns: "
@@ -553,61 +618,15 @@ def build(data, name, description, sex, which, rom_scale, rom_source, cervical=F
     if rom_source:
         sources["ROM_SCALE"] = rom_source
     names = (CERVICAL_JOINTS if cervical else []) + THORACOLUMBAR_JOINTS
-    joints, vertebrae = [], []
-    for j in names:
-        total, lat, axi, range_src = ranges(j)
-        share, split_src = flexion_share(j)
-        rest, rest_src = rest_flexion(j)
-        flex, ext = total * share * rom_scale, total * (1 - share) * rom_scale
-        d, disc_src = disc(j.split("_")[1])
-        fa, axis_src = axis(j)
-        limits_src = "+".join(([range_src] if not rom_source else [range_src, "ROM_SCALE"]) + [split_src])
-        joints.append({
-            "name": j,
-            "limits": {"flexion": [round(rest - ext, 4), round(rest + flex, 4)],
-                       "axial": [round(-axi * rom_scale, 4), round(axi * rom_scale, 4)],
-                       "lateral": [round(-lat * rom_scale, 4), round(lat * rom_scale, 4)]},
-            "rest": {"flexion": round(rest, 4), "axial": 0.0, "lateral": 0.0},
-            "disk_height": round(d / 1000.0 * k, 5),
-            "flexion_axis": fa,
-            "source": {"limits": limits_src, "rest": rest_src, "disk_height": disc_src, "flexion_axis": axis_src},
-        })
-        ratio, coupling_src = coupling(j)
-        joints[-1]["coupling"] = {"axial_per_lateral": ratio, "source": coupling_src}
-        shrink, posture_src = posture_limits(j)
-        if shrink is not None:
-            joints[-1]["posture_limits"] = {"axial_shrink_at_flexion_limit": shrink, "source": posture_src}
-    for j in joints[:-1]:
-        v = j["name"].split("_")[1]
-        (w, h, dd), src = body(v)
-        vertebrae.append({"name": v, "size": [round(w / 1000 * k, 5), round(h / 1000 * k, 5), round(dd / 1000 * k, 5)],
-                          "source": src})
-    for j in joints:
-        key = j["source"]["limits"]
+    joints = [joint_record(j, k, rom_scale, rom_source) for j in names]
+    vertebrae = vertebra_records(joints, k)
+    anthropometry = anthropometry_record(model, names, joints, vertebrae, stature_m, weight, k)
+    # Combined source keys ("A+B") get their text joined from the parts; only the keys used are kept.
+    for key in [j["source"]["limits"] for j in joints] + [anthropometry["source"]]:
         if key not in sources:
             sources[key] = " ; ".join(sources[p] for p in key.split("+"))
-
-    def column(js, vs):
-        return sum(j["disk_height"] for j in js) + sum(v["size"][1] for v in vs)
-    first_tl = names.index("C7_T1")
-    tl_column = column(joints[first_tl:], [v for v in vertebrae if not v["name"].startswith("C")])
-    cervical_column = column(joints[:first_tl], [v for v in vertebrae if v["name"].startswith("C")])
-    measured = {f: round(predict(model, f, stature_m, weight), 5) for f, _ in MEASUREMENTS}
-    t7 = next(v for v in vertebrae if v["name"] == "T7")
-    anthropometry = {
-        "stature": round(stature_m, 5),
-        "weight_kg": round(weight, 3),
-        "sacrum_height": round(measured["cervicale_height"] - tl_column, 5),
-        "head_height": round(stature_m - measured["cervicale_height"] - cervical_column, 5),
-        "back_depth": round(t7["size"][2] / 2 + 0.060 * k, 5),
-        **measured,
-        "source": "ANSUR2+BODY+SCALED+BACK",
-        "model": model,
-    }
-    key = anthropometry["source"]
-    if key not in sources:
-        sources[key] = " ; ".join(sources[p] for p in key.split("+"))
-    used = ({j["source"][f] for j in joints for f in j["source"]} | {v["source"] for v in vertebrae} | {key}
+    used = ({j["source"][f] for j in joints for f in j["source"]} | {v["source"] for v in vertebrae}
+            | {anthropometry["source"]}
             | {j[f]["source"] for j in joints for f in ("coupling", "posture_limits") if f in j})
     sources = {s: val for s, val in sorted(sources.items()) if s in used}
     return {"name": name, "description": description, "sources": sources, "anthropometry": anthropometry,

@@ -132,13 +132,11 @@ def world_bounds(objs, band=None):
     return lo, hi
 
 
-def main(argv):
-    a = parse(argv)
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    copies = []  # (roots, meshes, label or None)
+def import_views(a):
+    """One imported copy per file and view, turned to that view; returns [(roots, meshes, file index)]."""
+    copies = []
     for i, f in enumerate(a.files):
-        for k, view in enumerate(a.views):
+        for view in a.views:
             roots, meshes = import_copy(f, a.at[i] if a.at else None)
             for r in roots:
                 # Blender's glTF import is Z-up with the figure facing -Y; turn about the vertical.
@@ -146,12 +144,15 @@ def main(argv):
                 r.rotation_euler[2] += math.radians(VIEW_ANGLE[view])
             copies.append((roots, meshes, i))
     bpy.context.view_layer.update()
+    return copies
 
-    # Place the copies left to right with a gap, each at its true height.
+
+def lay_out(copies, gap=0.12):
+    """Places the copies left to right with a gap, each at its true height; returns every mesh and, per
+    file index, the (left, right) x of its copies."""
     x = 0.0
-    gap = 0.12
     all_meshes = []
-    span = {}  # file index -> (left, right) x of its copies
+    span = {}
     for roots, meshes, i in copies:
         lo, hi = world_bounds(meshes)
         shift = Vector((x - lo.x, -0.5 * (lo.y + hi.y), 0.0))
@@ -162,13 +163,11 @@ def main(argv):
         span[i] = (left, x + (hi.x - lo.x))
         x += (hi.x - lo.x) + gap
         all_meshes += meshes
-    labels = [(a.label[i], 0.5 * (l + r)) for i, (l, r) in span.items()] if a.label else []
-    lo, hi = world_bounds(all_meshes)
-    if a.band:
-        z0, z1 = (lo.z + f * (hi.z - lo.z) for f in a.band)
-        lo, hi = world_bounds(all_meshes, (z0, z1))
-        lo.z, hi.z = z0, z1
+    return all_meshes, span
 
+
+def add_labels(scene, labels, lo):
+    """A text object under each file's copies, at (label, centre x); lowers lo.z to frame them."""
     for text, cx in labels:
         curve = bpy.data.curves.new(name=f"label {text}", type="FONT")
         curve.body = text
@@ -181,7 +180,9 @@ def main(argv):
     if labels:
         lo.z -= 0.14
 
-    # Orthographic camera in front (-Y), slightly above, framing everything.
+
+def add_camera(scene, lo, hi, aspect, tilt_deg):
+    """An orthographic camera in front (-Y), tilted down by tilt_deg, framing the box lo..hi."""
     cam_data = bpy.data.cameras.new("camera")
     cam_data.type = "ORTHO"
     cam = bpy.data.objects.new("camera", cam_data)
@@ -189,14 +190,16 @@ def main(argv):
     scene.camera = cam
     centre = 0.5 * (lo + hi)
     size = hi - lo
-    aspect = a.width / a.height
     cam_data.ortho_scale = 1.12 * max(size.x, size.z * aspect)
-    tilt = math.radians(a.tilt)
+    tilt = math.radians(tilt_deg)
     dist = 6.0
     cam.location = centre + Vector((0.0, -dist * math.cos(tilt), dist * math.sin(tilt)))
     cam.rotation_euler = (math.radians(90) - tilt, 0.0, 0.0)
     cam_data.clip_end = 50.0
 
+
+def set_up_render(scene, a):
+    """Workbench with studio light, shadows, cavity and outlines on a light background, to a PNG."""
     scene.render.engine = "BLENDER_WORKBENCH"
     shading = scene.display.shading
     shading.light = "STUDIO"
@@ -219,6 +222,22 @@ def main(argv):
     scene.view_settings.view_transform = "Standard"  # true material colours, white background
     scene.render.dither_intensity = 0.0  # dither noise triples the PNG size
     scene.render.filepath = a.out
+
+
+def main(argv):
+    a = parse(argv)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    copies = import_views(a)
+    all_meshes, span = lay_out(copies)
+    lo, hi = world_bounds(all_meshes)
+    if a.band:
+        z0, z1 = (lo.z + f * (hi.z - lo.z) for f in a.band)
+        lo, hi = world_bounds(all_meshes, (z0, z1))
+        lo.z, hi.z = z0, z1
+    add_labels(scene, [(a.label[i], 0.5 * (l + r)) for i, (l, r) in span.items()] if a.label else [], lo)
+    add_camera(scene, lo, hi, a.width / a.height, a.tilt)
+    set_up_render(scene, a)
     bpy.ops.render.render(write_still=True)
     print(f"rendered {a.out} ({len(copies)} figures, {a.width}x{a.height})")
 
