@@ -89,8 +89,9 @@ def bend(
     interpolates through the rest position. Returns target, sum, reached and every joint's angles.
     """
 
-def rig(rig: RigLike | None = "adult-average") -> dict[str, Any]:
-    """Load and validate a rig; returns the mapping ``spinerig rig show --json`` prints."""
+def rig(rig: RigLike | None = "adult-average", *, stature: float | None = None, weight: float | None = None) -> dict[str, Any]:
+    """Load and validate a rig, re-sized to ``stature`` (metres) / ``weight`` (kg) when given; returns the
+    mapping ``spinerig rig show --json [--stature M] [--weight KG]`` prints."""
 
 def bake(
     clips: str | PathLike[str] | Sequence[str | PathLike[str]],
@@ -102,12 +103,15 @@ def bake(
     duration: float | None = None,
     skin: str = "smooth",
     body: str = "figure",
+    stature: float | None = None,
+    weight: float | None = None,
 ) -> list[str]:
     """Bake clips (built-in names or clip files; one animation each) and write the animated asset.
 
     As ``spinerig bake``: ``fps`` (default: the clip's, else 30), ``cycles`` or ``duration`` (seconds),
     ``skin`` ``"smooth"`` or ``"slices"``, ``body`` ``"figure"`` (the whole body) or ``"torso"``; the format follows each output's extension (.glb, .gltf,
-    .usda). Returns the paths written.
+    .usda); ``stature`` (metres) and ``weight`` (kg) re-size the body as ``--stature`` / ``--weight``.
+    Returns the paths written.
     """
 
 def pose(
@@ -122,12 +126,17 @@ def pose(
     resistor: Joint | None = None,
     resistance: float | None = None,
     zero_interp: bool = True,
+    coupling: bool = False,
+    coupled_limits: bool = False,
     skin: str = "smooth",
     body: str = "figure",
+    stature: float | None = None,
+    weight: float | None = None,
 ) -> list[str]:
     """Write the posed, rigged asset, as ``spinerig pose``: bent towards ``target`` with the
-    :func:`bend` options, or the ``current`` (default: rest) pose when ``target`` is None; ``body``
-    ``"figure"`` (the whole body, the default) or ``"torso"``."""
+    :func:`bend` options (``coupling`` and ``coupled_limits`` included), or the ``current`` (default:
+    rest) pose when ``target`` is None; ``body`` ``"figure"`` (the whole body, the default) or
+    ``"torso"``; ``stature`` (metres) and ``weight`` (kg) re-size the body as ``--stature`` / ``--weight``."""
 
 def play(
     clip: str | PathLike[str],

@@ -205,11 +205,23 @@ fn rig_or_default(rig: Option<&Bound<'_, PyAny>>) -> PyResult<Rig> {
     }
 }
 
-/// Loads a rig (built-in name or file path) and returns the mapping `spinerig rig show --json` prints.
-#[pyfunction(name = "rig")]
-#[pyo3(signature = (rig = None))]
-fn rig_show<'py>(py: Python<'py>, rig: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyAny>> {
+/// The rig (as [`rig_or_default`]) re-sized to `stature` (metres) and `weight` (kg), as the CLI's
+/// `--stature` / `--weight`; unchanged when both are None.
+fn sized_rig(rig: Option<&Bound<'_, PyAny>>, stature: Option<f64>, weight: Option<f64>) -> PyResult<Rig> {
     let rig = rig_or_default(rig)?;
+    if stature.is_none() && weight.is_none() {
+        return Ok(rig);
+    }
+    let name = rig.name.clone();
+    rig.with_body(stature, weight, &name).map_err(|e| invalid("stature", format!("or `weight` cannot size the body: {e}")))
+}
+
+/// Loads a rig (built-in name or file path), re-sized to `stature` (m) / `weight` (kg) when given, and
+/// returns the mapping `spinerig rig show --json` prints.
+#[pyfunction(name = "rig")]
+#[pyo3(signature = (rig = None, *, stature = None, weight = None))]
+fn rig_show<'py>(py: Python<'py>, rig: Option<&Bound<'py, PyAny>>, stature: Option<f64>, weight: Option<f64>) -> PyResult<Bound<'py, PyAny>> {
+    let rig = sized_rig(rig, stature, weight)?;
     let v = serde_json::to_value(&rig).map_err(|e| invalid("rig", e))?;
     to_py(py, &v)
 }
@@ -282,10 +294,10 @@ fn clip_specs(obj: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
 }
 
 /// Bakes clips (built-in names or clip files; one animation each) on `rig` and writes the animated
-/// asset to `output` (a path or a list of paths; the format follows the extension), as `spinerig bake`.
-/// Returns the paths written.
+/// asset to `output` (a path or a list of paths; the format follows the extension), as `spinerig bake`;
+/// `stature` (m) and `weight` (kg) re-size the body as `--stature` / `--weight`. Returns the paths written.
 #[pyfunction]
-#[pyo3(signature = (clips, output, *, rig = None, fps = None, cycles = None, duration = None, skin = "smooth", body = "figure"))]
+#[pyo3(signature = (clips, output, *, rig = None, fps = None, cycles = None, duration = None, skin = "smooth", body = "figure", stature = None, weight = None))]
 #[allow(clippy::too_many_arguments)]
 fn bake(
     clips: &Bound<'_, PyAny>,
@@ -296,11 +308,13 @@ fn bake(
     duration: Option<f64>,
     skin: &str,
     body: &str,
+    stature: Option<f64>,
+    weight: Option<f64>,
 ) -> PyResult<Vec<String>> {
     let paths = outputs(output)?;
     let mode = skin_of(skin)?;
     let kind = body_of(body)?;
-    let rig = rig_or_default(rig)?;
+    let rig = sized_rig(rig, stature, weight)?;
     let len = length_of(cycles, duration)?;
     let mut animations = Vec::new();
     let mut names = std::collections::HashSet::new();
@@ -319,10 +333,11 @@ fn bake(
     write_all(&asset, &paths)
 }
 
-/// Writes the posed, rigged torso asset to `output`, as `spinerig pose`: bent towards `target` with
-/// the bend options, or the `current` (default: rest) pose when `target` is None. Returns the paths.
+/// Writes the posed, rigged asset to `output`, as `spinerig pose`: bent towards `target` with the
+/// bend options (those of [`bend`], coupling included), or the `current` (default: rest) pose when
+/// `target` is None; `stature` (m) and `weight` (kg) re-size the body. Returns the paths.
 #[pyfunction]
-#[pyo3(signature = (output, target = None, rig = None, *, current = None, from_ = None, to = None, initiator = None, resistor = None, resistance = None, zero_interp = true, skin = "smooth", body = "figure"))]
+#[pyo3(signature = (output, target = None, rig = None, *, current = None, from_ = None, to = None, initiator = None, resistor = None, resistance = None, zero_interp = true, coupling = false, coupled_limits = false, skin = "smooth", body = "figure", stature = None, weight = None))]
 #[allow(clippy::too_many_arguments)]
 fn pose<'py>(
     output: &Bound<'py, PyAny>,
@@ -335,16 +350,21 @@ fn pose<'py>(
     resistor: Option<&Bound<'py, PyAny>>,
     resistance: Option<f64>,
     zero_interp: bool,
+    coupling: bool,
+    coupled_limits: bool,
     skin: &str,
     body: &str,
+    stature: Option<f64>,
+    weight: Option<f64>,
 ) -> PyResult<Vec<String>> {
     let paths = outputs(output)?;
     let mode = skin_of(skin)?;
     let kind = body_of(body)?;
-    let rig = rig_or_default(rig)?;
+    let rig = sized_rig(rig, stature, weight)?;
     let angles = match target.filter(|t| !t.is_none()) {
         Some(t) => {
-            let opts = BendOptions { current, from: from_, to, initiator, resistor, resistance, zero_interp, ext: Default::default() };
+            let ext = spinerig::bend::ExtensionSpec { coupling: Some(coupling), coupled_limits: Some(coupled_limits) };
+            let opts = BendOptions { current, from: from_, to, initiator, resistor, resistance, zero_interp, ext };
             opts.solve(&rig, angles_arg(t, "target")?)?.joints
         }
         None => current_arg(current, &rig)?,

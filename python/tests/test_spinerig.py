@@ -152,6 +152,21 @@ def test_bake_and_pose_write_the_cli_bytes(tmp_path):
         cli("pose", "--target", "-52,58,-7", "--rig", "male-95", "--skin", "slices", "--resistor", "T6_T7",
             "--resistance", "0.5", "-o", theirs)
         assert mine.read_bytes() == theirs.read_bytes()
+    # Coupling and a re-sized body reach the asset as they do from the command line.
+    mine, theirs = tmp_path / "coupled_py.glb", tmp_path / "coupled_cli.glb"
+    spinerig.pose(mine, (20, 0, 25), "female-5", coupling=True, coupled_limits=True, stature=1.62, weight=70)
+    cli("pose", "--target", "20,0,25", "--rig", "female-5", "--coupling", "on", "--coupled-limits", "on",
+        "--stature", "1.62", "--weight", "70", "-o", theirs)
+    assert mine.read_bytes() == theirs.read_bytes()
+    plain = tmp_path / "plain.glb"
+    spinerig.pose(plain, (20, 0, 25), "female-5")
+    assert plain.read_bytes() != mine.read_bytes()
+    spinerig.bake("breathing", mine, rig="male-95", stature=1.80, fps=10)
+    cli("bake", "breathing", "--rig", "male-95", "--stature", "1.80", "--fps", "10", "--quiet", "-o", theirs)
+    assert mine.read_bytes() == theirs.read_bytes()
+    assert spinerig.rig("male-95", stature=1.8) == cli_json("rig", "show", "--rig", "male-95", "--stature", "1.8", "--json")
+    with pytest.raises(spinerig.Error, match="stature"):
+        spinerig.pose(tmp_path / "tall.glb", stature=7.0)
     out = spinerig.pose(tmp_path / "rest.gltf")
     assert out == [str(tmp_path / "rest.gltf"), str(tmp_path / "rest.bin")]
     with pytest.raises(spinerig.Error, match="duration"):
