@@ -235,6 +235,44 @@ impl Placement {
 pub fn place(character: &Character, spine: &[usize], rig: &Rig, opts: &BindOptions) -> Result<Placement> {
     let mesh = &character.mesh;
     let bones = &character.bones;
+    check_character(character, spine)?;
+    let mut skel = Skeleton::from_rig(rig);
+    let is_spine: Vec<bool> = (0..bones.len()).map(|b| spine.contains(&b)).collect();
+    if let Some((i, b)) = bones.iter().enumerate().find(|(i, b)| !is_spine[*i] && skel.find(&b.name).is_some()) {
+        return Err(bad(format!("bones[{i}] ({})", b.name), "has the name of a vertebral chain node; rename the bone"));
+    }
+    let spine_weight: Vec<f64> = mesh
+        .joints
+        .iter()
+        .zip(&mesh.weights)
+        .map(|(j, w)| {
+            (0..4).filter(|&k| w[k] > 0.0 && is_spine[j[k] as usize]).map(|k| f64::from(w[k])).sum::<f64>() / f64::from(w.iter().sum::<f32>().max(1e-12))
+        })
+        .collect();
+
+    // Root: at the lowest spine bone's head (or the given height), then moved in depth so that the
+    // vertebral bodies sit `back_depth` in front of the back skin.
+    let base = bones[spine[0]].rest.translation;
+    let root_y = opts.sacrum_height.unwrap_or(base.y);
+    skel.offsets[0] = DVec3::new(base.x, root_y, base.z);
+    fit_chain(&mut skel, rig, mesh, &spine_weight, opts.back_depth)?;
+    let rest = rig.rest_pose();
+    let mut world = skel.pose_world(&rest);
+    let n = skel.joint_count;
+    if let Some(site) = opts.head_site {
+        skel.offsets[n + 1] = world[n].inverse().transform_point3(site);
+        world = skel.pose_world(&rest);
+    }
+    let seams = Seams::new(&skel, &world, opts);
+    let bone_nodes = attach_bones(&mut skel, bones, &is_spine, world, &seams);
+    Ok(Placement { skeleton: skel, bone_nodes, spine_weight, seams })
+}
+
+/// The errors of [`bind`] about the character itself: attribute arrays of different lengths, indices
+/// or joints out of range, an empty or out-of-range `spine`, a parent listed after its child.
+fn check_character(character: &Character, spine: &[usize]) -> Result<()> {
+    let mesh = &character.mesh;
+    let bones = &character.bones;
     let v = mesh.positions.len();
     if mesh.normals.len() != v || mesh.joints.len() != v || mesh.weights.len() != v || (!mesh.uvs.is_empty() && mesh.uvs.len() != v) {
         return Err(bad("mesh", "has attribute arrays of different lengths (positions, normals, uvs, joints, weights)"));
@@ -258,28 +296,14 @@ pub fn place(character: &Character, spine: &[usize], rig: &Rig, opts: &BindOptio
             return Err(bad(format!("mesh.joints[{i}][{k}]"), format!("is {} but the character has {} bones", jw.0[k], bones.len())));
         }
     }
-    let mut skel = Skeleton::from_rig(rig);
-    let is_spine: Vec<bool> = (0..bones.len()).map(|b| spine.contains(&b)).collect();
-    if let Some((i, b)) = bones.iter().enumerate().find(|(i, b)| !is_spine[*i] && skel.find(&b.name).is_some()) {
-        return Err(bad(format!("bones[{i}] ({})", b.name), "has the name of a vertebral chain node; rename the bone"));
-    }
-    let spine_weight: Vec<f64> = mesh
-        .joints
-        .iter()
-        .zip(&mesh.weights)
-        .map(|(j, w)| {
-            (0..4).filter(|&k| w[k] > 0.0 && is_spine[j[k] as usize]).map(|k| f64::from(w[k])).sum::<f64>() / f64::from(w.iter().sum::<f32>().max(1e-12))
-        })
-        .collect();
+    Ok(())
+}
 
-    // Root: at the lowest spine bone's head (or the given height), then moved in depth so that the
-    // vertebral bodies sit `back_depth` in front of the back skin.
-    let base = bones[spine[0]].rest.translation;
-    let root_y = opts.sacrum_height.unwrap_or(base.y);
-    skel.offsets[0] = DVec3::new(base.x, root_y, base.z);
-    // Tilt (about X, at the root) and depth of the chain: the residuals `back skin + back_depth −
-    // vertebral-body centre` over the vertebrae, fitted by a line in height; its slope turns the chain,
-    // then the median residual moves it.
+/// Tilt (about X, at the root) and depth of the chain whose root `skel.offsets[0]` is placed: the
+/// residuals `back skin + back_depth − vertebral-body centre` over the vertebrae, fitted by a line in
+/// height over four rounds, its slope turning the chain and its mean moving it; then the median
+/// residual moves it. Errors when fewer than two vertebrae have back skin behind them.
+fn fit_chain(skel: &mut Skeleton, rig: &Rig, mesh: &SkinnedMesh, spine_weight: &[f64], back_depth: f64) -> Result<()> {
     let rest = rig.rest_pose();
     for round in 0..5 {
         let world = skel.pose_world(&rest);
@@ -288,8 +312,8 @@ pub fn place(character: &Character, spine: &[usize], rig: &Rig, opts: &BindOptio
         for vtx in 0..rig.joints.len().saturating_sub(1) {
             let (node, local) = skel.vertebra_center(rig, vtx);
             let c = world[node].transform_point3(local);
-            if let Some(back) = back_skin(mesh, &spine_weight, c) {
-                res.push((c.y - root.y, back + opts.back_depth - c.z));
+            if let Some(back) = back_skin(mesh, spine_weight, c) {
+                res.push((c.y - root.y, back + back_depth - c.z));
             }
         }
         if res.len() < 2 {
@@ -308,17 +332,15 @@ pub fn place(character: &Character, spine: &[usize], rig: &Rig, opts: &BindOptio
             skel.offsets[0].z += r[r.len() / 2];
         }
     }
-    let mut world = skel.pose_world(&rest);
-    let n = skel.joint_count;
-    if let Some(site) = opts.head_site {
-        skel.offsets[n + 1] = world[n].inverse().transform_point3(site);
-        world = skel.pose_world(&rest);
-    }
-    let seams = Seams::new(&skel, &world, opts);
+    Ok(())
+}
 
-    // Every non-spine bone becomes a node after `head`, with its world rest transform unchanged.
+/// Appends every non-spine bone to `skel` as a node after `head` with its world rest transform
+/// unchanged (`world` = the chain's rest transforms), parented onto the slice at its head when its
+/// parent was a spine bone (or none); returns each bone's node (`None` for spine bones).
+fn attach_bones(skel: &mut Skeleton, bones: &[Bone], is_spine: &[bool], world: Vec<DAffine3>, seams: &Seams) -> Vec<Option<usize>> {
     let mut bone_nodes: Vec<Option<usize>> = vec![None; bones.len()];
-    let mut node_world = world.clone();
+    let mut node_world = world;
     for (i, b) in bones.iter().enumerate() {
         if is_spine[i] {
             continue;
@@ -336,8 +358,7 @@ pub fn place(character: &Character, spine: &[usize], rig: &Rig, opts: &BindOptio
         node_world.push(node_world[parent] * DAffine3::from_rotation_translation(rot.normalize(), trans));
         bone_nodes[i] = Some(skel.names.len() - 1);
     }
-
-    Ok(Placement { skeleton: skel, bone_nodes, spine_weight, seams })
+    bone_nodes
 }
 
 fn add(inf: &mut Vec<(usize, f64)>, node: usize, w: f64) {
@@ -387,65 +408,20 @@ pub fn world_aligned(head: Vec3) -> DAffine3 {
 /// the nearest such vertex moves the fraction `smoothstep(1 − d / radius)` of its chain weights onto
 /// the girdle's node. Smooth skin only (a mesh bound in slices mode is left as it is).
 pub fn ride_girdles(skel: &Skeleton, bind_world: &[DAffine3], mesh: &mut SkinnedMesh, radius: f64) {
-    let n = skel.joint_count;
-    let extra = skel.extra_nodes();
-    // Each extra node's girdle (root node and its chain parent), for the root and its children.
-    let mut girdle: Vec<Option<(usize, usize)>> = vec![None; skel.len()];
-    for i in extra.clone() {
-        match skel.parents[i] {
-            Some(p) if p > 0 && p < n => girdle[i] = Some((i, p)),
-            Some(p) if p > n => girdle[i] = girdle[p].filter(|&(root, _)| root == p),
-            _ => {}
-        }
-    }
-    let roots: Vec<(usize, usize)> = extra.filter_map(|i| girdle[i].filter(|g| g.0 == i)).collect();
+    let (girdle, roots) = girdles(skel);
     if roots.is_empty() || radius <= 0.0 {
         return;
     }
-    let cell = radius;
-    let key = |p: Vec3| ((f64::from(p.x) / cell).floor() as i64, (f64::from(p.y) / cell).floor() as i64, (f64::from(p.z) / cell).floor() as i64);
+    let n = skel.joint_count;
     for &(root, node) in &roots {
-        let mut grid: std::collections::HashMap<(i64, i64, i64), Vec<Vec3>> = std::collections::HashMap::new();
-        // The limb below the girdle counts over the upper part of its first bone only (an arm's
-        // elbow and forearm hang beside the waist, which must not ride the thorax).
-        let world = bind_world;
-        let reach: Vec<Option<(DVec3, DVec3)>> = (0..skel.len())
-            .map(|b| {
-                let child = (b + 1..skel.len()).find(|&c| skel.parents[c] == Some(b))?;
-                (b != root).then(|| (world[b].translation, world[child].translation))
-            })
-            .collect();
-        let upto = 0.5;
-        for (i, (js, ws)) in mesh.joints.iter().zip(&mesh.weights).enumerate() {
-            let p = mesh.positions[i].as_dvec3();
-            let counts =
-                |b: usize| girdle[b].is_some_and(|g| g.0 == root) && reach[b].is_none_or(|(h, e)| (p - h).dot(e - h) <= upto * (e - h).length_squared());
-            let on: f32 = (0..4).filter(|&k| counts(js[k] as usize)).map(|k| ws[k]).sum();
-            if on >= 0.5 {
-                grid.entry(key(mesh.positions[i])).or_default().push(mesh.positions[i]);
-            }
-        }
+        let grid = PointGrid::new(girdle_skin(skel, bind_world, mesh, &girdle, root), radius);
         for i in 0..mesh.positions.len() {
             let (js, ws) = (mesh.joints[i], mesh.weights[i]);
             let chain: f64 = (0..4).filter(|&k| js[k] as usize <= n && ws[k] > 0.0).map(|k| f64::from(ws[k])).sum();
             if chain <= 0.0 {
                 continue;
             }
-            let p = mesh.positions[i];
-            let c = key(p);
-            let mut d2 = f64::INFINITY;
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    for dz in -1..=1 {
-                        if let Some(ps) = grid.get(&(c.0 + dx, c.1 + dy, c.2 + dz)) {
-                            for q in ps {
-                                d2 = d2.min(f64::from((*q - p).length_squared()));
-                            }
-                        }
-                    }
-                }
-            }
-            let a = smoothstep(1.0 - d2.sqrt() / radius);
+            let a = smoothstep(1.0 - grid.nearest(mesh.positions[i]) / radius);
             if a <= 0.0 {
                 continue;
             }
@@ -462,5 +438,85 @@ pub fn ride_girdles(skel: &Skeleton, bind_world: &[DAffine3], mesh: &mut Skinned
             mesh.joints[i] = jj;
             mesh.weights[i] = ww;
         }
+    }
+}
+
+/// A limb girdle: its root bone's node and the chain node it hangs from.
+type Girdle = (usize, usize);
+
+/// The limb girdles of `skel`: per node, its girdle `(root, chain node)` when it is a girdle's root (a
+/// bone hanging from a chain node strictly between `sacrum` and the top joint) or a child of one, and
+/// the list of roots.
+fn girdles(skel: &Skeleton) -> (Vec<Option<Girdle>>, Vec<Girdle>) {
+    let n = skel.joint_count;
+    let mut girdle: Vec<Option<Girdle>> = vec![None; skel.len()];
+    for i in skel.extra_nodes() {
+        match skel.parents[i] {
+            Some(p) if p > 0 && p < n => girdle[i] = Some((i, p)),
+            Some(p) if p > n => girdle[i] = girdle[p].filter(|&(root, _)| root == p),
+            _ => {}
+        }
+    }
+    let roots = skel.extra_nodes().filter_map(|i| girdle[i].filter(|g| g.0 == i)).collect();
+    (girdle, roots)
+}
+
+/// The bind positions of the girdle `root`'s skin: vertices with half or more of their weight on it
+/// and on its children, a child counting over the upper half of its bone only (an arm's elbow and
+/// forearm hang beside the waist, which must not ride the thorax).
+fn girdle_skin(skel: &Skeleton, world: &[DAffine3], mesh: &SkinnedMesh, girdle: &[Option<Girdle>], root: usize) -> Vec<Vec3> {
+    let reach: Vec<Option<(DVec3, DVec3)>> = (0..skel.len())
+        .map(|b| {
+            let child = (b + 1..skel.len()).find(|&c| skel.parents[c] == Some(b))?;
+            (b != root).then(|| (world[b].translation, world[child].translation))
+        })
+        .collect();
+    let upto = 0.5;
+    let mut out = Vec::new();
+    for (i, (js, ws)) in mesh.joints.iter().zip(&mesh.weights).enumerate() {
+        let p = mesh.positions[i].as_dvec3();
+        let counts = |b: usize| girdle[b].is_some_and(|g| g.0 == root) && reach[b].is_none_or(|(h, e)| (p - h).dot(e - h) <= upto * (e - h).length_squared());
+        let on: f32 = (0..4).filter(|&k| counts(js[k] as usize)).map(|k| ws[k]).sum();
+        if on >= 0.5 {
+            out.push(mesh.positions[i]);
+        }
+    }
+    out
+}
+
+/// Points in a uniform grid of cubes of side `cell`, for the distance to the nearest one within `cell`.
+struct PointGrid {
+    cell: f64,
+    cells: std::collections::HashMap<(i64, i64, i64), Vec<Vec3>>,
+}
+
+impl PointGrid {
+    fn new(points: Vec<Vec3>, cell: f64) -> PointGrid {
+        let mut g = PointGrid { cell, cells: std::collections::HashMap::new() };
+        for p in points {
+            g.cells.entry(g.key(p)).or_default().push(p);
+        }
+        g
+    }
+
+    fn key(&self, p: Vec3) -> (i64, i64, i64) {
+        let k = |x: f32| (f64::from(x) / self.cell).floor() as i64;
+        (k(p.x), k(p.y), k(p.z))
+    }
+
+    /// Distance from `p` to the nearest point in its cell or the 26 around it (infinite if none), metres.
+    fn nearest(&self, p: Vec3) -> f64 {
+        let c = self.key(p);
+        let mut d2 = f64::INFINITY;
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    for q in self.cells.get(&(c.0 + dx, c.1 + dy, c.2 + dz)).into_iter().flatten() {
+                        d2 = d2.min(f64::from((*q - p).length_squared()));
+                    }
+                }
+            }
+        }
+        d2.sqrt()
     }
 }
