@@ -55,7 +55,7 @@ class RigData:
         self.joints = [j["name"] for j in self.rig["joints"]]
         # The whole figure's chain is placed inside its body (another sacrum tilt than the bare chain's):
         # an armature with bones besides the chain is the figure's.
-        extra = any(b.name not in self.joints and b.name != "sacrum" for b in arm.data.bones)
+        extra = any(b.name not in self.joints and b.name != "sacrum" and not b.name.startswith(HELPER) for b in arm.data.bones)
         self.figure = extra
         skel = spinerig.skeleton(spec, body="figure" if extra else "torso")
         self.rest = {j["name"]: (j["rest"]["flexion"], j["rest"]["axial"], j["rest"]["lateral"]) for j in self.rig["joints"]}
@@ -120,65 +120,135 @@ def skinned_mesh(arm):
 
 # ---------------------------------------------------------------- set-up for animators
 
+HELPER = "MCH-"  # prefix of the hidden helper bones (non-deforming)
+
+
+def helper_frame(name):
+    """Helper bone carrying joint `name`'s own frame (a child of the joint's bone)."""
+    return f"{HELPER}frame-{name}"
+
+
+def helper_tilt(name):
+    """Helper bone carrying B_j, the tilt of joint `name`'s bone off its joint's frame."""
+    return f"{HELPER}tilt-{name}"
+
+
 def setup_armature(context, arm, rig_spec, fps=None):
     """Connect the chain, lock locations, add limits, collections, display, drivers and the clip list."""
     arm["spinerig_rig"] = rig_spec
     data = RigData(arm)
     _cache[arm.name_full] = data
-    names = data.joints
     view_layer = context.view_layer
     prev_active = view_layer.objects.active
     for ob in context.selected_objects:
         ob.select_set(False)
     view_layer.objects.active = arm
     arm.select_set(True)
-    bpy.ops.object.mode_set(mode="EDIT")
     before = {b.name: b.matrix_local.to_quaternion() for b in arm.data.bones}
-    eb = arm.data.edit_bones
-    # Give every chain bone its joint's frame at rest (bone X = the flexion axis, Y = the axial, Z = the
-    # lateral one; C·W_node in armature space), as long as the way to its child joint. Then a bone's
-    # rotation in its parent bone's space is the joint's own rotation qy·qx·qz, whose Euler ZXY is exactly
-    # (flexion, axial, lateral): the Limit Rotation boxes below are the limits themselves. (Bones pointed
-    # at their child would be tilted off that frame by the depth steps between the flexion axes, and a
-    # box per Euler axis in a tilted frame lets combined poses past the limits.) The chain is therefore
-    # not connected (heads stay on the joints; locations are locked). A new rest orientation R' of a bone
-    # changes nothing that deforms once its pose rotations P become D⁻¹·P·D with D = R⁻¹·R' (done below
-    # for every action).
-    skel = spinerig.skeleton(data.spec, body="figure" if data.figure else "torso")
-    node = {n: i for i, n in enumerate(skel["names"])}
-    for name in ["sacrum"] + names:
-        b = eb.get(name)
-        if b is None or name not in node:
-            continue
-        kids = [c for c in b.children if c.name in names]
-        length = (kids[0].head - b.head).length if len(kids) == 1 else b.length
-        frame = (data.c_arm @ quat(skel["rest_world"][node[name]])).to_matrix().to_4x4()
-        frame.translation = b.head.copy()
-        b.use_connect = False
-        b.matrix = frame
-        b.length = max(length, 1e-4)
+    bpy.ops.object.mode_set(mode="EDIT")
+    connect_chain(arm, data)
     bpy.ops.object.mode_set(mode="OBJECT")
     conjugate_actions(arm, before)
-    data = RigData(arm)  # rest matrices may have changed (sacrum)
+    data = RigData(arm)  # rest matrices have changed
     _cache[arm.name_full] = data
+    style_bones(arm, data)
+    add_limits(arm, data)
+    mesh = skinned_mesh(arm)
+    if mesh is not None:
+        add_corrective_drivers(arm, mesh, data)
+    collect_clips(arm, mesh, fps)
+    view_layer.objects.active = prev_active or arm
+    return arm
 
-    # Bone collections per region, readable display.
+
+def connect_chain(arm, data):
+    """(Edit mode.) Make the vertebral chain a connected chain and add the helpers that keep its limits exact.
+
+    Each joint bone runs from its joint to the next joint up (connected: its head is its parent's tail), X
+    the flexion axis, so its rest orientation is R_j = F_j·B_j: F_j the joint's frame (C_arm·W_node(rest);
+    X flexion, Y axial, Z lateral) and B_j a small tilt about X (the depth steps between the flexion axes,
+    under 1° in the built-in rigs). Beside each bone, two hidden helpers hang from its parent: `MCH-frame-P`
+    (the parent joint's frame F_p, posed: G = that joint's frame now) and `MCH-tilt-J` (G·B_j). The sacrum
+    keeps its own frame (unconnected root), so it is the frame of the bottom joint's parent."""
+    skel = spinerig.skeleton(data.spec, body="figure" if data.figure else "torso")
+    node = {n: i for i, n in enumerate(skel["names"])}
+    eb = arm.data.edit_bones
+    names = [n for n in data.joints if eb.get(n) is not None and n in node]
+    frame = {n: (data.c_arm @ quat(skel["rest_world"][node[n]])).to_matrix() for n in ["sacrum"] + names if n in node}
+    heads = {b.name: b.head.copy() for b in eb}
+    for b in [b for b in eb if b.name.startswith(HELPER)]:
+        eb.remove(b)
+    for name in ["sacrum"] + names:
+        b = eb.get(name)
+        if b is None or name not in frame:
+            continue
+        b.use_connect = False
+        kids = [c for c in b.children if c.name in names]
+        f = frame[name]
+        if len(kids) == 1 and name != "sacrum":
+            y = (heads[kids[0].name] - heads[name]).normalized()
+            x = f.col[0] - f.col[0].dot(y) * y
+            x.normalize()
+            rot = Matrix((x, y, x.cross(y))).transposed()
+        else:
+            rot = f
+        length = (heads[kids[0].name] - heads[name]).length if len(kids) == 1 else b.length
+        m = rot.to_4x4()
+        m.translation = heads[name]
+        b.matrix = m
+        b.length = max(length, 1e-4)
+    for name in names:
+        b = eb[name]
+        parent = b.parent
+        if parent is None or parent.name not in frame:
+            continue
+        if parent.name != "sacrum":
+            b.use_connect = True
+            fb = eb.get(helper_frame(parent.name)) or new_helper(eb, helper_frame(parent.name), parent, frame[parent.name], heads[parent.name], parent.length)
+        else:
+            fb = parent
+        # B_j = F_j⁻¹·R_j; the tilt helper's rest is F_p·B_j (F_p = its frame bone's rest, as stored).
+        tilt = frame[name].inverted() @ b.matrix.to_3x3()
+        new_helper(eb, helper_tilt(name), parent, fb.matrix.to_3x3() @ tilt, heads[name], b.length)
+
+
+def new_helper(eb, name, parent, rot, head, length):
+    """A non-deforming helper edit bone at `head` with rest rotation `rot` (armature space)."""
+    h = eb.new(name)
+    m = rot.to_4x4()
+    m.translation = head
+    h.matrix = m
+    h.length = max(0.5 * length, 1e-4)
+    h.matrix = m
+    h.parent = parent
+    h.use_connect = False
+    h.use_deform = False
+    return h
+
+
+def style_bones(arm, data):
+    """Bone collections per spine region (helpers in a hidden one), octahedral display, locked locations."""
     adata = arm.data
     adata.display_type = "OCTAHEDRAL"
     arm.show_in_front = True
-    colls = {}
-    for name in ["sacrum"] + names:
+    for name in ["sacrum"] + data.joints:
         region = "Root" if name == "sacrum" else REGIONS.get(name[0], "Spine")
         c = adata.collections.get(region) or adata.collections.new(region)
-        colls[region] = c
         bone = adata.bones.get(name)
         if bone is not None:
             c.assign(bone)
+    helpers = [b for b in adata.bones if b.name.startswith(HELPER)]
+    if helpers:
+        c = adata.collections.get("Helpers") or adata.collections.new("Helpers")
+        c.is_visible = False
+        for b in helpers:
+            c.assign(b)
+            b.hide = True
     for pb in arm.pose.bones:
         pb.custom_shape = None
         pb.lock_location = (True, True, True)
         pb.lock_scale = (True, True, True)
-        if pb.name == "sacrum":
+        if pb.name == "sacrum" or pb.name.startswith(HELPER):
             pb.lock_rotation = (True, True, True)
             pb.lock_rotation_w = True
             pb.lock_rotations_4d = True
@@ -186,35 +256,54 @@ def setup_armature(context, arm, rig_spec, fps=None):
         if ob.type == "MESH" and ob.name.startswith("Icosphere") and not ob.users_collection:
             bpy.data.objects.remove(ob)
 
-    # Limit Rotation in the parent bone's space, where the bone's rotation is the joint's own (above):
-    # the box is the absolute limits, exactly.
-    for name in names:
+
+def add_limits(arm, data):
+    """Per joint bone: Copy Rotation (·B_j⁻¹), Limit Rotation, Copy Rotation (·B_j), all exact.
+
+    The bone's world matrix is M = G·q_j·B_j (G its parent joint's frame now, q_j the joint's rotation
+    qy·qx·qz). Copy Rotation "After Original" in world space right-multiplies by the target's rotation in
+    the constraint's custom space: the parent's frame helper seen from the tilt helper is B_j⁻¹, so the
+    bone becomes G·q_j; Limit Rotation in the frame helper's space sees q_j itself, whose Euler ZXY is
+    exactly (flexion, axial, lateral), and clamps it to the absolute limits; the tilt helper seen from the
+    frame helper (B_j) puts the tilt back. Unclamped poses pass unchanged."""
+    for name in data.joints:
         pb = arm.pose.bones.get(name)
-        if pb is None or pb.parent is None:
+        tilt = arm.pose.bones.get(helper_tilt(name))
+        if pb is None or pb.parent is None or tilt is None:
             continue
-        for c in [c for c in pb.constraints if c.name == "spinerig limits"]:
+        space = pb.parent.name if pb.parent.name == "sacrum" else helper_frame(pb.parent.name)
+        for c in [c for c in pb.constraints if c.name.startswith("spinerig")]:
             pb.constraints.remove(c)
+        copy_rotation(pb, "spinerig untilt", arm, target=space, space=tilt.name)
         con = pb.constraints.new("LIMIT_ROTATION")
         con.name = "spinerig limits"
         con.owner_space = "CUSTOM"
         con.space_object = arm
-        con.space_subtarget = pb.parent.name
+        con.space_subtarget = space
         con.euler_order = "ZXY"  # = spinerig's qy·qx·qz (Blender names the order of application)
-        lim = data.limits[name]
-        rest = data.rest[name]
         box = constraint_box(data, name)
         for axis, k in (("x", 0), ("y", 1), ("z", 2)):
             setattr(con, f"use_limit_{axis}", True)
             setattr(con, f"min_{axis}", box[k][0])
             setattr(con, f"max_{axis}", box[k][1])
+        copy_rotation(pb, "spinerig tilt", arm, target=tilt.name, space=space)
+        lim, rest = data.limits[name], data.rest[name]
         pb["limits_from_rest"] = {d: [lim[d][0] - rest[k], lim[d][1] - rest[k]] for k, d in enumerate(("flexion", "axial", "lateral"))}
 
-    mesh = skinned_mesh(arm)
-    if mesh is not None:
-        add_corrective_drivers(arm, mesh, data)
-    collect_clips(arm, mesh, fps)
-    view_layer.objects.active = prev_active or arm
-    return arm
+
+def copy_rotation(pb, label, arm, target, space):
+    """Copy Rotation "After Original" in world space of bone `target`'s rotation seen from bone `space`."""
+    con = pb.constraints.new("COPY_ROTATION")
+    con.name = label
+    con.target = arm
+    con.subtarget = target
+    con.target_space = "CUSTOM"
+    con.owner_space = "WORLD"
+    con.space_object = arm
+    con.space_subtarget = space
+    con.mix_mode = "AFTER"
+    con.euler_order = "ZXY"
+    return con
 
 
 def conjugate_actions(arm, before):
@@ -254,8 +343,9 @@ def conjugate_actions(arm, before):
 
 
 def constraint_box(data, name):
-    """The Limit Rotation box of joint `name` (radians; Euler ZXY in its parent bone's space, where the
-    bone's rotation is the joint's absolute qy·qx·qz): its limits, flexion on X, axial on Y, lateral on Z."""
+    """The Limit Rotation box of joint `name` (radians; Euler ZXY in its parent joint's frame, where the
+    untilted bone's rotation is the joint's absolute qy·qx·qz): its limits, flexion on X, axial on Y,
+    lateral on Z."""
     lim = data.limits[name]
     return [tuple(math.radians(v) for v in lim[d]) for d in ("flexion", "axial", "lateral")]
 

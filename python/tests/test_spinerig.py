@@ -213,3 +213,31 @@ def test_typed_package():
     for fn in ("bend", "rig", "bake", "pose", "play", "corrective_weights"):
         assert f"def {fn}(" in stub
         assert getattr(spinerig, fn).__doc__
+
+
+def readme_blocks(lang):
+    """Every ```lang block of the README, with the marker comment before it (or None)."""
+    text = (ROOT / "README.md").read_text()
+    return [(m.group(1), m.group(2)) for m in re.finditer(rf"(?:<!-- ([\w-]+) -->\s*)?```{lang}\n(.*?)```", text, re.S)]
+
+
+def test_readme_python_snippets_parse():
+    import ast
+    import textwrap
+
+    blocks = readme_blocks("python")
+    assert {"python-module", "blender-usd-fps"} <= {marker for marker, _ in blocks}
+    for marker, code in blocks:
+        ast.parse(textwrap.dedent(code), filename=f"README.md ({marker})")
+
+
+def test_readme_module_snippet_runs(tmp_path, monkeypatch):
+    import textwrap
+
+    code = next(code for marker, code in readme_blocks("python") if marker == "python-module")
+    monkeypatch.chdir(tmp_path)
+    scope = {}
+    exec(compile(textwrap.dedent(code), "README.md (python-module)", "exec"), scope)
+    assert scope["r"]["sum"]["flexion"] == pytest.approx(-52, abs=0.01)
+    for name in ("clips.glb", "clips.usda", "fig1.glb"):
+        assert (tmp_path / name).stat().st_size > 1000
