@@ -242,7 +242,7 @@ def check_drivers(t, spinerig):
           f"{(v1 / v0 - 1) * 100:+.2f} % (without the correctives {(v_plain / v0 - 1) * 100:+.2f} %)")
 
 
-def check_hand_limits(t):
+def check_hand_limits(t, tag=""):
     """Constraints hold a hand pose within the limits; a location set on a chain bone moves nothing."""
     arm, joints, lim = t.arm, t.joints, t.lim
     over = 0.0
@@ -255,7 +255,7 @@ def check_hand_limits(t):
         for k, d in enumerate(("flexion", "axial", "lateral")):
             lo, hi = lim[n][d]
             over = max(over, got[n][k] - hi, lo - got[n][k])
-    check(over <= 0.01, "constraints hold a hand pose far past the limits within them (≤ 0.01°)", f"worst overshoot {over:.2e}°")
+    check(over <= 0.01, tag + "constraints hold a hand pose far past the limits within them (≤ 0.01°)", f"worst overshoot {over:.2e}°")
     # The tilt pair is what makes the box exact on the connected (tilted) bones: without it the same box
     # lets the pose past the limits.
     pair = [c for n in joints for c in arm.pose.bones[n].constraints if c.type == "COPY_ROTATION"]
@@ -265,14 +265,14 @@ def check_hand_limits(t):
     untilted = max(max(got[n][k] - lim[n][d][1], lim[n][d][0] - got[n][k]) for n in joints for k, d in enumerate(("flexion", "axial", "lateral")))
     for c in pair:
         c.mute = False
-    check(untilted > 0.01, "without the untilt/tilt pair the box in the joint's frame is not exact on the connected bones",
+    check(untilted > 0.01, tag + "without the untilt/tilt pair the box in the joint's frame is not exact on the connected bones",
           f"worst overshoot {untilted:.3f}°")
     for n in joints:
         for con in arm.pose.bones[n].constraints:
             con.mute = True
     got = angles(t)
     beyond = max(got[n][0] - lim[n]["flexion"][1] for n in joints)
-    check(beyond > 5, "without the constraints the same hand pose is past the limits", f"{beyond:.1f}° past a flexion limit")
+    check(beyond > 5, tag + "without the constraints the same hand pose is past the limits", f"{beyond:.1f}° past a flexion limit")
     for n in joints:
         for con in arm.pose.bones[n].constraints:
             con.mute = False
@@ -285,7 +285,7 @@ def check_hand_limits(t):
         arm.pose.bones[n].location = (0.05, -0.05, 0.05)
     bpy.context.view_layer.update()
     moved = max((arm.pose.bones[n].head - heads[n]).length for n in joints)
-    check(moved <= 1e-6, "a location typed into every connected chain bone moves no vertebra", f"worst {moved:.1e} m")
+    check(moved <= 1e-6, tag + "a location typed into every connected chain bone moves no vertebra", f"worst {moved:.1e} m")
     for n in joints:
         arm.pose.bones[n].location = (0, 0, 0)
 
@@ -398,6 +398,11 @@ def check_usd_clips(outdir, spinerig):
             worst = max(worst, max(abs(sums[d] - p["targets"][k][d]) for d in range(3)))
         check(abs(secs - p["duration"]) < 1e-6 and worst <= 0.01,
               f".usda clip {c.name}: {secs:.2f} s at {scene.render.fps} fps, bones sum to its targets (≤ 0.01°)", f"worst {worst:.2e}°")
+    # The same exact limits on an armature from Blender's USD importer (bones +Y up, the object turned).
+    arm.animation_data.action = None
+    lim = {j["name"]: j["limits"] for j in spinerig.rig("female-5")["joints"]}
+    t = types.SimpleNamespace(arm=arm, names=names, parents=parents, rest_w=rest_w, rest_f=rest_f, joints=joints, lim=lim)
+    check_hand_limits(t, "female-5 from .usda: ")
 
 
 def check_default_imports(outdir, spinerig):
