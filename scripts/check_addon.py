@@ -107,6 +107,8 @@ def main(argv):
     if render:
         s = t.arm.spinerig_bend
         render_panel(t.arm, t.mesh, render, (s.flexion, s.axial, s.lateral))
+    # --- the torso body: another skeleton (no figure bones), the same set-up
+    check_torso(outdir, spinerig)
     # --- every clip of a .usda through the extension's import
     check_usd_clips(outdir, spinerig)
     # --- default imports play each clip in its real duration
@@ -359,6 +361,29 @@ def fresh_scene():
     scene = bpy.context.scene
     scene.render.fps, scene.render.fps_base = 24, 1.0
     scene.frame_start, scene.frame_end = 1, 250
+
+
+def check_torso(outdir, spinerig):
+    """A `--body torso` asset imports through the extension with the same connected chain and exact limits."""
+    glb = os.path.join(outdir, "addon_torso.glb")
+    spinerig.bake(["roll"], glb, rig="female-5", body="torso")
+    fresh_scene()
+    res = bpy.ops.spinerig.import_asset(filepath=glb)
+    arms = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    check(res == {"FINISHED"} and len(arms) == 1, "Import of a torso .glb: one armature", f"{len(arms)} armatures")
+    t = types.SimpleNamespace(arm=arms[0])
+    t.doc, t.names, t.parents, t.rest_w = gltf_rest(glb)
+    t.lim = {j["name"]: j["limits"] for j in spinerig.rig("female-5")["joints"]}
+    t.joints = [n for n in t.names if n in t.lim]
+    t.rest_f = rest_frames(t.arm, t.names)
+    check(not rig_data_is_figure(t.arm), "the torso's armature is taken for the torso (the helpers are not figure bones)")
+    t.arm.animation_data.action = None
+    check_hand_limits(t, "female-5 torso: ")
+
+
+def rig_data_is_figure(arm):
+    import bl_ext.user_default.spinerig as addon
+    return addon.rig_data(arm).figure
 
 
 def check_usd_clips(outdir, spinerig):
