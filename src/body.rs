@@ -59,6 +59,9 @@ struct Data {
     triangles: Vec<u32>,
     /// Triangles over points (for measuring).
     point_triangles: Vec<[u32; 3]>,
+    /// Per point triangle, the ids of its edges (corner k to k + 1), and how many edges there are.
+    point_edges: Vec<[u32; 3]>,
+    edge_count: usize,
     skin_bone: Vec<[u8; 4]>,
     skin_weight: Vec<[u8; 4]>,
 }
@@ -91,9 +94,21 @@ fn data() -> &'static Data {
         let skin_bone = take(nb * 4).chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
         let skin_weight = take(nb * 4).chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
         assert_eq!(at, BIN.len(), "rigs/body/body.bin has the layout body.json describes");
-        let point_triangles =
+        let point_triangles: Vec<[u32; 3]> =
             triangles.chunks_exact(3).map(|t| [render_point[t[0] as usize], render_point[t[1] as usize], render_point[t[2] as usize]]).collect();
-        Data { meta, base, shapes, render_point, uvs, triangles, point_triangles, skin_bone, skin_weight }
+        let mut edge_id: HashMap<(u32, u32), u32> = HashMap::new();
+        let point_edges = point_triangles
+            .iter()
+            .map(|t| {
+                [0, 1, 2].map(|e| {
+                    let (a, b) = (t[e], t[(e + 1) % 3]);
+                    let n = edge_id.len() as u32;
+                    *edge_id.entry((a.min(b), a.max(b))).or_insert(n)
+                })
+            })
+            .collect();
+        let edge_count = edge_id.len();
+        Data { meta, base, shapes, render_point, uvs, triangles, point_triangles, point_edges, edge_count, skin_bone, skin_weight }
     })
 }
 
@@ -232,23 +247,46 @@ impl Monotone {
         Monotone { xs, ys, ms, linear_ends }
     }
 
-    fn at(&self, x: f64) -> f64 {
-        let n = self.xs.len();
-        if x <= self.xs[0] {
-            return self.ys[0] + if self.linear_ends { self.ms[0] * (x - self.xs[0]) } else { 0.0 };
+    /// Where `x` falls among the knots `xs` and its Hermite weights there: [`Monotone::at_basis`] of
+    /// any curve on these knots then equals [`Monotone::at`] of `x`.
+    fn basis(xs: &[f64], x: f64) -> Basis {
+        let n = xs.len();
+        if x <= xs[0] {
+            return Basis::Below(x);
         }
-        if x >= self.xs[n - 1] {
-            return self.ys[n - 1] + if self.linear_ends { self.ms[n - 1] * (x - self.xs[n - 1]) } else { 0.0 };
+        if x >= xs[n - 1] {
+            return Basis::Above(x);
         }
-        let i = self.xs.partition_point(|&v| v <= x) - 1;
-        let h = self.xs[i + 1] - self.xs[i];
-        let t = (x - self.xs[i]) / h;
+        let i = xs.partition_point(|&v| v <= x) - 1;
+        let h = xs[i + 1] - xs[i];
+        let t = (x - xs[i]) / h;
         let (t2, t3) = (t * t, t * t * t);
-        (2.0 * t3 - 3.0 * t2 + 1.0) * self.ys[i]
-            + (t3 - 2.0 * t2 + t) * h * self.ms[i]
-            + (-2.0 * t3 + 3.0 * t2) * self.ys[i + 1]
-            + (t3 - t2) * h * self.ms[i + 1]
+        Basis::Inside(i, [2.0 * t3 - 3.0 * t2 + 1.0, (t3 - 2.0 * t2 + t) * h, -2.0 * t3 + 3.0 * t2, (t3 - t2) * h])
     }
+
+    /// The curve at the abscissa of `b` (from [`Monotone::basis`] on this curve's knots).
+    fn at_basis(&self, b: &Basis) -> f64 {
+        let n = self.xs.len();
+        match *b {
+            Basis::Below(x) => self.ys[0] + if self.linear_ends { self.ms[0] * (x - self.xs[0]) } else { 0.0 },
+            Basis::Above(x) => self.ys[n - 1] + if self.linear_ends { self.ms[n - 1] * (x - self.xs[n - 1]) } else { 0.0 },
+            Basis::Inside(i, c) => c[0] * self.ys[i] + c[1] * self.ms[i] + c[2] * self.ys[i + 1] + c[3] * self.ms[i + 1],
+        }
+    }
+
+    fn at(&self, x: f64) -> f64 {
+        self.at_basis(&Monotone::basis(&self.xs, x))
+    }
+}
+
+/// An abscissa placed among a [`Monotone`]'s knots: below the first, above the last, or inside interval
+/// `i` with its four Hermite weights (values and slopes at both ends, the slopes' already times the
+/// interval's length).
+#[derive(Clone, Copy, Debug)]
+enum Basis {
+    Below(f64),
+    Above(f64),
+    Inside(usize, [f64; 4]),
 }
 
 /// A horizontal section of the torso: extents and the convex hull's perimeter, metres.
@@ -261,13 +299,17 @@ struct Section {
     perimeter: f64,
 }
 
-/// The section at height `y` of the loop of `tris` that passes closest to the vertical axis x = 0
+/// The section at height `y` of the loop of the figure's triangles that passes closest to the vertical axis x = 0
 /// (the torso, not an arm), or `None` if the plane misses the mesh. With `arm` (per point, the skin
 /// share of the left and right arm), the points of the loop that are mostly arm skin (the armpit's
 /// fold where the loop runs into it) are left out of the extents and hull: a caliper and a tape
 /// measure the torso.
-fn section(points: &[DVec3], tris: &[[u32; 3]], y: f64, arm: Option<&[[f64; 2]]>) -> Option<Section> {
-    let mut edge_id: HashMap<(u32, u32), usize> = HashMap::new();
+///
+/// `only` (increasing triangle numbers), when given, are the triangles that may cross the plane; the
+/// others must not (see [`Sieve`]).
+fn section(points: &[DVec3], d: &Data, y: f64, arm: Option<&[[f64; 2]]>, only: Option<&[u32]>) -> Option<Section> {
+    // Per edge, the cut point on it (usize::MAX: none yet).
+    let mut edge_cut: Vec<usize> = vec![usize::MAX; d.edge_count];
     let mut cut: Vec<(f64, f64)> = Vec::new();
     let mut is_arm: Vec<bool> = Vec::new();
     let mut parent: Vec<usize> = Vec::new();
@@ -278,15 +320,21 @@ fn section(points: &[DVec3], tris: &[[u32; 3]], y: f64, arm: Option<&[[f64; 2]]>
         }
         i
     }
-    for t in tris {
+    let all = || 0..d.point_triangles.len() as u32;
+    let tris: Box<dyn Iterator<Item = u32>> = match only {
+        Some(only) => Box::new(only.iter().copied()),
+        None => Box::new(all()),
+    };
+    for n in tris {
+        let (t, edges) = (&d.point_triangles[n as usize], &d.point_edges[n as usize]);
         let mut ids = [0usize; 2];
         let mut k = 0;
         for e in 0..3 {
             let (a, b) = (t[e], t[(e + 1) % 3]);
             let (pa, pb) = (points[a as usize], points[b as usize]);
             if (pa.y > y) != (pb.y > y) && k < 2 {
-                let key = (a.min(b), a.max(b));
-                let id = *edge_id.entry(key).or_insert_with(|| {
+                let slot = &mut edge_cut[edges[e] as usize];
+                if *slot == usize::MAX {
                     let s = (y - pa.y) / (pb.y - pa.y);
                     let p = pa + (pb - pa) * s;
                     cut.push((p.x, p.z));
@@ -295,9 +343,9 @@ fn section(points: &[DVec3], tris: &[[u32; 3]], y: f64, arm: Option<&[[f64; 2]]>
                         share(a) * (1.0 - s) + share(b) * s > 0.5
                     }));
                     parent.push(parent.len());
-                    cut.len() - 1
-                });
-                ids[k] = id;
+                    *slot = cut.len() - 1;
+                }
+                ids[k] = *slot;
                 k += 1;
             }
         }
@@ -463,9 +511,48 @@ fn landmarks(d: &Data, p: &[DVec3]) -> Landmarks {
 
 /// Measures points (all points: body vertices, then joint points) with the given landmarks.
 fn measure_points(d: &Data, p: &[DVec3], lm: &Landmarks) -> Measurements {
+    measure_sieved(d, p, lm, None)
+}
+
+/// The triangles that can cross the measuring planes during the lateral fit, which moves no point in
+/// height but the arms' (their rigid swing): per plane height (the landmarks' at the start), every
+/// triangle with an arm point and the others that straddle it.
+struct Sieve {
+    heights: Vec<(f64, Vec<u32>)>,
+}
+
+impl Sieve {
+    fn new(d: &Data, p: &[DVec3], moving: &[bool], heights: &[f64]) -> Sieve {
+        let heights = heights
+            .iter()
+            .map(|&y| {
+                let tris = (0..d.point_triangles.len() as u32)
+                    .filter(|&n| {
+                        let t = d.point_triangles[n as usize];
+                        t.iter().any(|&i| moving[i as usize]) || {
+                            let above = t.map(|i| p[i as usize].y > y);
+                            above[0] != above[1] || above[1] != above[2]
+                        }
+                    })
+                    .collect();
+                (y, tris)
+            })
+            .collect();
+        Sieve { heights }
+    }
+
+    /// The triangles to cut at height `y`, if it is one of the sieve's heights.
+    fn at(&self, y: f64) -> Option<&[u32]> {
+        self.heights.iter().find(|h| h.0 == y).map(|h| h.1.as_slice())
+    }
+}
+
+/// [`measure_points`] cutting only the triangles of `sieve` where it has the plane's height.
+fn measure_sieved(d: &Data, p: &[DVec3], lm: &Landmarks, sieve: Option<&Sieve>) -> Measurements {
     let acr = (p[lm.acromion[0]].y + p[lm.acromion[1]].y) / 2.0;
-    let tris = &d.point_triangles;
-    let sec = |y: f64| section(p, tris, y, Some(&lm.arm_share)).unwrap_or(Section { min_x: 0.0, max_x: 0.0, min_z: 0.0, max_z: 0.0, perimeter: 0.0 });
+    let sec = |y: f64| {
+        section(p, d, y, Some(&lm.arm_share), sieve.and_then(|s| s.at(y))).unwrap_or(Section { min_x: 0.0, max_x: 0.0, min_z: 0.0, max_z: 0.0, perimeter: 0.0 })
+    };
     let (chest, waist, butt) = (sec(p[lm.chest].y), sec(p[lm.navel].y), sec(p[lm.buttock].y));
     // Bideltoid: across the upper arms lowered to hanging (each arm's points linearly blended, by their
     // arm skin weight, with their swing about the shoulder joint that makes shoulder–elbow vertical), the
@@ -609,41 +696,71 @@ struct Lateral<'a> {
     v: Vec<DVec3>,
     levels: [f64; 5],
     sq_levels: [f64; 5],
-    /// Section centre in depth, by height.
-    cz: Monotone,
-    /// The target half-breadth and half-depth, by height (squareness is measured in them).
-    half_x: Monotone,
-    half_z: Monotone,
     /// Per point, the left and right arm's rigid share; and the upper arms' shares.
     arms: Vec<[f64; 2]>,
     upper: Vec<[f64; 2]>,
     shoulders: [usize; 2],
-    /// Unit shoulder-to-elbow axes.
-    axes: [DVec3; 2],
+    /// Per point of `v`, what its lateral scaling needs that no round changes.
+    at: Vec<Place>,
+    /// Per point of `p` and side, its offset from that upper arm's axis.
+    perp: Vec<[DVec3; 2]>,
+}
+
+/// A remapped point's place in the lateral fit: its height among the levels and squareness levels,
+/// the section centre's depth there and the squareness direction factor `(2uw / r²)²` (none at the
+/// centre).
+struct Place {
+    level: Basis,
+    square: Basis,
+    cz: f64,
+    diagonal: Option<f64>,
 }
 
 impl<'a> Lateral<'a> {
     fn new(d: &Data, p: &'a [DVec3], v: Vec<DVec3>, targets: &Measurements) -> Lateral<'a> {
         let t = targets;
         let levels = [t.buttock_height, t.waist_height, t.chest_height, t.acromial_height, t.cervicale_height];
-        let centre: Vec<f64> = levels.iter().map(|&y| section(&v, &d.point_triangles, y, None).map_or(0.0, |s| (s.min_z + s.max_z) / 2.0)).collect();
+        let centre: Vec<f64> = levels.iter().map(|&y| section(&v, d, y, None, None).map_or(0.0, |s| (s.min_z + s.max_z) / 2.0)).collect();
         // Squareness: a push of the section's diagonals (1 + κ·sin²2θ about its centre, θ in the section
         // normalized by the target breadth and depth) that changes the circumference, not the extents.
         let sq_levels = [t.buttock_height - 0.12, t.buttock_height, t.waist_height, t.chest_height, t.acromial_height];
         let half = |v: [f64; 3]| Monotone::new(levels.to_vec(), vec![v[0] / 2.0, v[1] / 2.0, v[2] / 2.0, v[2] / 2.0, v[2] / 2.0], false);
         let shoulders = [joint_point(d, "joint-l-shoulder"), joint_point(d, "joint-r-shoulder")];
         let elbows = [joint_point(d, "joint-l-elbow"), joint_point(d, "joint-r-elbow")];
+        let (cz, half_x, half_z) = (
+            Monotone::new(levels.to_vec(), centre, false),
+            half([t.hip_breadth, t.waist_breadth, t.chest_breadth]),
+            half([t.buttock_depth, t.waist_depth, t.chest_depth]),
+        );
+        let at = v
+            .iter()
+            .map(|q| {
+                let level = Monotone::basis(&levels, q.y);
+                let c = cz.at_basis(&level);
+                let (u, w) = (q.x / half_x.at_basis(&level), (q.z - c) / half_z.at_basis(&level));
+                let r2 = u * u + w * w;
+                Place { level, square: Monotone::basis(&sq_levels, q.y), cz: c, diagonal: (r2 > 1e-12).then(|| (2.0 * u * w / r2).powi(2)) }
+            })
+            .collect();
+        let axes: [DVec3; 2] = [0, 1].map(|s| (p[elbows[s]] - p[shoulders[s]]).normalize());
+        let perp = p
+            .iter()
+            .map(|orig| {
+                [0, 1].map(|side| {
+                    let o = *orig - p[shoulders[side]];
+                    o - axes[side] * o.dot(axes[side])
+                })
+            })
+            .collect();
         Lateral {
             p,
             levels,
             sq_levels,
-            cz: Monotone::new(levels.to_vec(), centre, false),
-            half_x: half([t.hip_breadth, t.waist_breadth, t.chest_breadth]),
-            half_z: half([t.buttock_depth, t.waist_depth, t.chest_depth]),
             arms: arm_shares(d).into_iter().map(rigid_arm).collect(),
             upper: shares(d, [&["upperarm_l"], &["upperarm_r"]], &[]),
             shoulders,
-            axes: [0, 1].map(|s| (p[elbows[s]] - p[shoulders[s]]).normalize()),
+            at,
+            perp,
             v,
         }
     }
@@ -654,26 +771,24 @@ impl<'a> Lateral<'a> {
         let fx = Monotone::new(self.levels.to_vec(), sx.to_vec(), false);
         let fz = Monotone::new(self.levels.to_vec(), sz.to_vec(), false);
         let fk = Monotone::new(self.sq_levels.to_vec(), kappa.to_vec(), false);
-        let lat = |q: DVec3| {
-            let c = self.cz.at(q.y);
-            let (u, w) = (q.x / self.half_x.at(q.y), (q.z - c) / self.half_z.at(q.y));
-            let r2 = u * u + w * w;
-            let f = if r2 > 1e-12 { 1.0 + fk.at(q.y) * (2.0 * u * w / r2).powi(2) } else { 1.0 };
-            DVec3::new(q.x * f * fx.at(q.y), q.y, c + (q.z - c) * f * fz.at(q.y))
+        let lat = |q: DVec3, at: &Place| {
+            let c = at.cz;
+            let f = match at.diagonal {
+                Some(g) => 1.0 + fk.at_basis(&at.square) * g,
+                None => 1.0,
+            };
+            DVec3::new(q.x * f * fx.at_basis(&at.level), q.y, c + (q.z - c) * f * fz.at_basis(&at.level))
         };
-        let (p, v, shoulders, axes) = (self.p, &self.v, &self.shoulders, &self.axes);
-        let moved: Vec<DVec3> = shoulders.iter().map(|&s| lat(v[s]) - p[s]).collect();
-        let arm = |orig: DVec3, side: usize, up: f64| {
-            let o = orig - p[shoulders[side]];
-            let perp = o - axes[side] * o.dot(axes[side]);
-            orig + moved[side] + perp * ((thick - 1.0) * up)
-        };
+        let (p, v, shoulders) = (self.p, &self.v, &self.shoulders);
+        let moved: Vec<DVec3> = shoulders.iter().map(|&s| lat(v[s], &self.at[s]) - p[s]).collect();
+        let arm = |orig: DVec3, perp: DVec3, side: usize, up: f64| orig + moved[side] + perp * ((thick - 1.0) * up);
         v.iter()
-            .zip(p)
+            .zip(&self.at)
+            .zip(p.iter().zip(&self.perp))
             .zip(self.arms.iter().zip(&self.upper))
-            .map(|((q, orig), (a, u))| {
+            .map(|(((q, at), (orig, perp)), (a, u))| {
                 let t = a[0] + a[1];
-                lat(*q) * (1.0 - t) + arm(*orig, 0, u[0]) * a[0] + arm(*orig, 1, u[1]) * a[1]
+                lat(*q, at) * (1.0 - t) + arm(*orig, perp[0], 0, u[0]) * a[0] + arm(*orig, perp[1], 1, u[1]) * a[1]
             })
             .collect()
     }
@@ -686,8 +801,11 @@ impl<'a> Lateral<'a> {
         let mut kappa = vec![0.0; self.sq_levels.len()];
         let mut thick = 1.0;
         let mut out = self.apply(&sx, &sz, &kappa, thick);
+        // Points off the arms keep their height in every round (`apply` moves them only across).
+        let moving: Vec<bool> = self.arms.iter().map(|a| a[0] + a[1] != 0.0).collect();
+        let sieve = Sieve::new(d, &out, &moving, &[out[lm.chest].y, out[lm.navel].y, out[lm.buttock].y]);
         for _ in 0..40 {
-            let m = measure_points(d, &out, lm);
+            let m = measure_sieved(d, &out, lm, Some(&sieve));
             let ratio = |t: f64, x: f64| {
                 if x > 1e-6 { (t / x).clamp(0.5, 2.0).powf(0.7) } else { 1.0 }
             };

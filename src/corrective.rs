@@ -58,27 +58,41 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     let neighbours = vertex_neighbours(nv, &mesh.indices);
     let bind = skel.pose_world(&rig.rest_pose());
     let topology = crate::meshcheck::Topology::new(&mesh.positions, &mesh.indices);
-    let bind_dihedral = topology.dihedrals(&mesh.positions, &mesh.indices);
+    let normals_of = |p: &[Vec3]| crate::meshcheck::face_normals(p, &mesh.indices);
+    let bind_normals = normals_of(&mesh.positions);
     let checked: Vec<Vec<Angles>> = FIGURE_TARGETS
         .iter()
         .filter_map(|t| crate::bend::bend(rig, &rig.rest_pose(), &crate::bend::BendParams::new(rig.len(), Angles::from_array(*t))).ok().map(|r| r.joints))
         .collect();
-    let plain: Vec<Vec<f64>> = checked.iter().map(|p| topology.dihedrals(&torso::skin(mesh, &bind, &skel.pose_world(p)), &mesh.indices)).collect();
+    let posed: Vec<Vec<DAffine3>> = checked.iter().map(|p| skel.pose_world(p)).collect();
+    let plain: Vec<Vec<DVec3>> = posed.iter().map(|w| normals_of(&torso::skin(mesh, &bind, w))).collect();
     let mut mask = vec![1.0; nv];
-    let mut morphs = fit(rig, skel, mesh, &neighbours, &mask, None);
+    // What does not depend on the damping mask (supports, plain skinning at each limit, its volume
+    // change) is prepared once per shape; each fit only redoes the masked amplitude and the scale.
+    let fitting = Fitting::new(rig, skel, mesh, &neighbours);
+    let prepared: Vec<Prepared> = (0..rig.len()).into_par_iter().flat_map_iter(|j| fitting.prepare(j)).collect();
+    let mut morphs: Vec<Morph> = prepared.par_iter().map(|p| fitting.shape(p, &mask)).collect();
     for _ in 0..DAMPING_ROUNDS {
         let mut hit = vec![0.0; nv];
         let mut any = false;
-        for (pose, d_plain) in checked.iter().zip(&plain) {
-            let mut m = mesh.clone();
-            m.positions = apply(&mesh.positions, &morphs, &weights(rig, pose));
-            let d = topology.dihedrals(&torso::skin(&m, &bind, &skel.pose_world(pose)), &mesh.indices);
-            for (k, &(a, b)) in topology.adjacent_pairs().iter().enumerate() {
+        for ((pose, world), n_plain) in checked.iter().zip(&posed).zip(&plain) {
+            let moved = apply(&mesh.positions, &morphs, &weights(rig, pose));
+            let n = normals_of(&torso::skin_positions(mesh, &moved, &bind, world));
+            for &(a, b) in topology.adjacent_pairs() {
+                let (a, b) = (a as usize, b as usize);
+                // Below the margin's cosine (with room for rounding) the angle cannot pass it.
+                if n[a].dot(n[b]) > FOLD_MARGIN_COS + 1e-6 {
+                    continue;
+                }
+                let d = crate::meshcheck::dihedral(n[a], n[b]);
                 // Only folds the shapes make (or deepen), not those of the bind mesh or of plain skinning.
-                if d[k] > FOLD_MARGIN && d[k] > bind_dihedral[k] + 1.0 && d[k] > d_plain[k] + 1.0 {
+                if d > FOLD_MARGIN
+                    && d > crate::meshcheck::dihedral(bind_normals[a], bind_normals[b]) + 1.0
+                    && d > crate::meshcheck::dihedral(n_plain[a], n_plain[b]) + 1.0
+                {
                     any = true;
                     for t in [a, b] {
-                        for &i in &mesh.indices[3 * t as usize..3 * t as usize + 3] {
+                        for &i in &mesh.indices[3 * t..3 * t + 3] {
                             hit[i as usize] = 1.0;
                         }
                     }
@@ -96,18 +110,27 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
             *c = next != *m;
             *m = next;
         }
-        morphs = fit(rig, skel, mesh, &neighbours, &mask, Some((&morphs, &changed)));
+        // A shape none of whose support changed is kept as it was (its fit would give the same shape).
+        morphs = prepared
+            .par_iter()
+            .zip(morphs)
+            .map(|(p, old)| {
+                if p.support.iter().any(|&i| changed[i as usize]) {
+                    if std::env::var("SPR_DEBUG").is_ok() {
+                        eprintln!("refit {}", p.name);
+                    }
+                    fitting.shape(p, &mask)
+                } else {
+                    old
+                }
+            })
+            .collect();
     }
     morphs
 }
 
-/// The shapes of [`build`] for a damping mask (one factor per vertex). With `previous` (the shapes of
-/// the last mask and which vertices' factor changed since), a shape none of whose support changed is
-/// kept as it was (its fit would give the same shape).
-fn fit(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh, neighbours: &[Vec<u32>], mask: &[f64], previous: Option<(&[Morph], &[bool])>) -> Vec<Morph> {
-    let f = Fitting::new(rig, skel, mesh, neighbours);
-    (0..2 * rig.len()).into_par_iter().map(|k| f.shape(k, mask, previous)).collect()
-}
+/// The cosine of [`FOLD_MARGIN`].
+const FOLD_MARGIN_COS: f64 = -0.42261826174069944;
 
 /// What every shape of one fit shares.
 struct Fitting<'a> {
@@ -121,6 +144,52 @@ struct Fitting<'a> {
     share: Vec<f64>,
     /// The triangles of each vertex, increasing.
     triangles_of: Vec<Vec<u32>>,
+}
+
+/// The part of one shape's fit that the damping mask does not change, on the vertices the shape can
+/// reach: its smoothing region `active`, numbered locally (slot `active.len()` is a constant 0 for
+/// neighbours outside it, where every amplitude stays 0).
+struct Prepared {
+    name: String,
+    /// The vertices of the window's (unsmoothed) support, increasing, their local slots, and there the
+    /// window times the squared area ratio of plain skinning at the limit (capped at 1).
+    support: Vec<u32>,
+    support_local: Vec<u32>,
+    base: Vec<f64>,
+    /// Where smoothing can reach ([`dilate`] of the support), increasing, and each one's neighbours
+    /// (local slots, in the order of [`vertex_neighbours`]) from `nb_start[l]` to `nb_start[l + 1]`.
+    active: Vec<u32>,
+    nb_start: Vec<u32>,
+    nb_list: Vec<u32>,
+    /// The shape's vertices (its smoothed window above 1e-3), increasing, and their local slots; none
+    /// when the mesh has no vertex near the seam.
+    indices: Vec<u32>,
+    indices_local: Vec<u32>,
+    /// The skinning matrices at the limit, and the triangles the shape moves in the order its fit sums
+    /// them: per corner its place in `indices` (`u32::MAX`: not moved) and its plain-skinned position.
+    skinning: Vec<DAffine3>,
+    triangles: Vec<([u32; 3], [Vec3; 3])>,
+    /// Plain skinning's volume change at the limit, of the whole mesh (its rounding is part of the
+    /// fitted scale).
+    d_bent: f64,
+}
+
+/// `passes` steps of [`smooth_on`] on local slots (see [`Prepared`]): the same arithmetic in the same order.
+fn smooth_local(values: &mut [f64], nb_start: &[u32], nb_list: &[u32], passes: usize) {
+    let n = nb_start.len() - 1;
+    let mut next = vec![0.0; n];
+    for _ in 0..passes {
+        for (l, o) in next.iter_mut().enumerate() {
+            let nb = &nb_list[nb_start[l] as usize..nb_start[l + 1] as usize];
+            *o = if nb.is_empty() {
+                values[l]
+            } else {
+                let mean = nb.iter().map(|&k| values[k as usize]).sum::<f64>() / nb.len() as f64;
+                0.5 * (values[l] + mean)
+            };
+        }
+        values[..n].copy_from_slice(&next);
+    }
 }
 
 impl<'a> Fitting<'a> {
@@ -147,82 +216,104 @@ impl<'a> Fitting<'a> {
         }
     }
 
-    /// Shape `k` (`2j` = joint j's flexion, `2j + 1` its extension): the area ratios are taken on
-    /// the support only, and the unit shape's volume change is summed over the triangles it moves.
-    fn shape(&self, k: usize, mask: &[f64], previous: Option<(&[Morph], &[bool])>) -> Morph {
+    /// The two shapes of joint `j` (flexion, extension) up to their mask: the support and area
+    /// ratios, plain skinning at each limit and its volume change.
+    fn prepare(&self, j: usize) -> [Prepared; 2] {
         let (rig, skel, mesh, neighbours) = (self.rig, self.skel, self.mesh, self.neighbours);
         let nv = mesh.positions.len();
-        let (j, side) = (k / 2, k % 2);
         let joint = &rig.joints[j];
         let seam = skel.node_of_joint(j) as f64 - 0.5;
-        let (prefix, limit) = if side == 0 { ("flex", joint.limits.flexion[1]) } else { ("ext", joint.limits.flexion[0]) };
         // The support is the window's (the same for both shapes of a joint, so they share indices),
         // on the vertices the chain carries (limbs hang from chain nodes but do not swell).
-        let mut support: Vec<f64> = (0..nv).map(|i| window((self.sigma[i] - seam) / REACH) * self.share[i]).collect();
-        if let Some((shapes, changed)) = previous
-            && !(0..nv).any(|i| support[i] != 0.0 && changed[i])
-        {
-            return shapes[k].clone();
+        let mut window_at: Vec<f64> = (0..nv).map(|i| window((self.sigma[i] - seam) / REACH) * self.share[i]).collect();
+        let active = dilate(&window_at, neighbours, SMOOTHING);
+        let support: Vec<u32> = (0..nv as u32).filter(|&i| window_at[i as usize] != 0.0).collect();
+        let raw: Vec<f64> = support.iter().map(|&i| window_at[i as usize]).collect();
+        smooth_on(&mut window_at, neighbours, &active, SMOOTHING);
+        let indices: Vec<u32> = (0..nv as u32).filter(|&i| window_at[i as usize] > 1e-3).collect();
+        // Local slots of the active vertices, and each vertex's place in `indices`.
+        let mut local = vec![active.len() as u32; nv];
+        for (l, &i) in active.iter().enumerate() {
+            local[i as usize] = l as u32;
         }
-        let mut pose = self.rig.rest_pose();
-        pose[j].flexion = limit;
-        let world = skel.pose_world(&pose);
-        let skinning: Vec<DAffine3> = world.iter().zip(&self.bind_inv).map(|(w, b)| *w * *b).collect();
-        let mut bent: Vec<Option<Vec3>> = vec![None; nv];
-        let mut bent_at = |i: usize| *bent[i].get_or_insert_with(|| skin_vertex(mesh, mesh.positions[i], i, &skinning));
-        let ratio = |i: usize, bent_at: &mut dyn FnMut(usize) -> Vec3| {
-            let (mut a1, mut a0) = (0.0, 0.0);
-            for &t in &self.triangles_of[i] {
-                let tri = &mesh.indices[3 * t as usize..3 * t as usize + 3];
-                a1 += triangle_area(tri.iter().map(|&v| bent_at(v as usize)));
-                a0 += triangle_area(tri.iter().map(|&v| mesh.positions[v as usize]));
-            }
-            if a0 > 0.0 { a1 / a0 } else { 1.0 }
-        };
-        let active = dilate(&support, neighbours, SMOOTHING);
-        let mut amp = vec![0.0; nv];
-        for i in 0..nv {
-            if support[i] != 0.0 {
-                amp[i] = support[i] * ratio(i, &mut bent_at).min(1.0).powi(2) * mask[i];
-            }
+        let mut place = vec![u32::MAX; nv];
+        for (k, &i) in indices.iter().enumerate() {
+            place[i as usize] = k as u32;
         }
-        smooth_on(&mut amp, neighbours, &active, SMOOTHING);
-        smooth_on(&mut support, neighbours, &active, SMOOTHING);
-        let mut indices = Vec::new();
-        let mut unit = Vec::new();
-        for i in 0..nv {
-            if support[i] > 1e-3 {
-                indices.push(i as u32);
-                unit.push(mesh.normals[i] * (UNIT * amp[i] as f32));
-            }
+        let (mut nb_start, mut nb_list) = (vec![0u32], Vec::new());
+        for &i in &active {
+            nb_list.extend(neighbours[i as usize].iter().map(|&k| local[k as usize]));
+            nb_start.push(nb_list.len() as u32);
         }
-        if indices.is_empty() {
-            // No vertex near the seam (a degenerate mesh): keep the layout with one zero offset.
-            indices.push(0);
-            unit.push(Vec3::ZERO);
-        }
-        // Plain skinning's volume change, of the whole mesh (its rounding is part of the fitted scale).
-        let all: Vec<Vec3> = (0..nv).map(&mut bent_at).collect();
-        let d_bent = torso::volume(&all, &mesh.indices) - self.v0;
-        // The unit shape skinned: it moves the vertices `indices` only.
-        let mut moved: Vec<Option<Vec3>> = vec![None; nv];
-        for (&i, u) in indices.iter().zip(&unit) {
-            moved[i as usize] = Some(skin_vertex(mesh, mesh.positions[i as usize] + *u, i as usize, &skinning));
-        }
-        let mut seen = vec![false; mesh.indices.len() / 3];
-        let mut d_shape = 0.0;
-        for &i in &indices {
-            for &t in &self.triangles_of[i as usize] {
-                if !std::mem::replace(&mut seen[t as usize], true) {
+        let support_local: Vec<u32> = support.iter().map(|&i| local[i as usize]).collect();
+        let indices_local: Vec<u32> = indices.iter().map(|&i| local[i as usize]).collect();
+        [("flex", joint.limits.flexion[1]), ("ext", joint.limits.flexion[0])].map(|(prefix, limit)| {
+            let mut pose = self.rig.rest_pose();
+            pose[j].flexion = limit;
+            let world = skel.pose_world(&pose);
+            let skinning: Vec<DAffine3> = world.iter().zip(&self.bind_inv).map(|(w, b)| *w * *b).collect();
+            let bent: Vec<Vec3> = (0..nv).map(|i| skin_vertex(mesh, mesh.positions[i], i, &skinning)).collect();
+            let ratio = |i: usize| {
+                let (mut a1, mut a0) = (0.0, 0.0);
+                for &t in &self.triangles_of[i] {
                     let tri = &mesh.indices[3 * t as usize..3 * t as usize + 3];
-                    let before = tri.iter().map(|&v| bent_at(v as usize)).collect::<Vec<_>>();
-                    let after = tri.iter().map(|&v| moved[v as usize].unwrap_or_else(|| bent_at(v as usize))).collect::<Vec<_>>();
-                    d_shape += tet_volume(&after) - tet_volume(&before);
+                    a1 += triangle_area(tri.iter().map(|&v| bent[v as usize]));
+                    a0 += triangle_area(tri.iter().map(|&v| mesh.positions[v as usize]));
+                }
+                if a0 > 0.0 { a1 / a0 } else { 1.0 }
+            };
+            let base = support.iter().zip(&raw).map(|(&i, &w)| w * ratio(i as usize).min(1.0).powi(2)).collect();
+            let d_bent = torso::volume(&bent, &mesh.indices) - self.v0;
+            let mut seen = vec![false; mesh.indices.len() / 3];
+            let mut triangles = Vec::new();
+            for &i in &indices {
+                for &t in &self.triangles_of[i as usize] {
+                    if !std::mem::replace(&mut seen[t as usize], true) {
+                        let tri = &mesh.indices[3 * t as usize..3 * t as usize + 3];
+                        triangles.push(([0, 1, 2].map(|c| place[tri[c] as usize]), [0, 1, 2].map(|c| bent[tri[c] as usize])));
+                    }
                 }
             }
+            Prepared {
+                name: format!("{prefix}_{}", joint.name),
+                support: support.clone(),
+                support_local: support_local.clone(),
+                base,
+                active: active.clone(),
+                nb_start: nb_start.clone(),
+                nb_list: nb_list.clone(),
+                indices: indices.clone(),
+                indices_local: indices_local.clone(),
+                skinning,
+                triangles,
+                d_bent,
+            }
+        })
+    }
+
+    /// The shape of `p` under `mask` (one damping factor per vertex): the unit swelling skinned at the
+    /// limit, its volume change summed over the triangles it moves, scaled to cancel plain skinning's.
+    fn shape(&self, p: &Prepared, mask: &[f64]) -> Morph {
+        let mesh = self.mesh;
+        if p.indices.is_empty() {
+            // No vertex near the seam (a degenerate mesh): keep the layout with one zero offset.
+            return Morph { name: p.name.clone(), indices: vec![0], offsets: vec![Vec3::ZERO] };
         }
-        let s = if d_shape.abs() > 1e-12 * self.v0.abs().max(1e-9) { (-d_bent / d_shape) as f32 } else { 0.0 };
-        Morph { name: format!("{prefix}_{}", joint.name), indices, offsets: unit.iter().map(|u| *u * s).collect() }
+        let mut amp = vec![0.0; p.active.len() + 1];
+        for ((&l, &i), &b) in p.support_local.iter().zip(&p.support).zip(&p.base) {
+            amp[l as usize] = b * mask[i as usize];
+        }
+        smooth_local(&mut amp, &p.nb_start, &p.nb_list, SMOOTHING);
+        let unit: Vec<Vec3> = p.indices.iter().zip(&p.indices_local).map(|(&i, &l)| mesh.normals[i as usize] * (UNIT * amp[l as usize] as f32)).collect();
+        // The unit shape skinned: it moves the vertices `indices` only.
+        let moved: Vec<Vec3> = p.indices.iter().zip(&unit).map(|(&i, u)| skin_vertex(mesh, mesh.positions[i as usize] + *u, i as usize, &p.skinning)).collect();
+        let mut d_shape = 0.0;
+        for (slots, before) in &p.triangles {
+            let after = [0, 1, 2].map(|c| if slots[c] != u32::MAX { moved[slots[c] as usize] } else { before[c] });
+            d_shape += tet_volume(&after) - tet_volume(before);
+        }
+        let s = if d_shape.abs() > 1e-12 * self.v0.abs().max(1e-9) { (-p.d_bent / d_shape) as f32 } else { 0.0 };
+        Morph { name: p.name.clone(), indices: p.indices.clone(), offsets: unit.iter().map(|u| *u * s).collect() }
     }
 }
 

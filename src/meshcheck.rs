@@ -37,29 +37,32 @@ impl Topology {
     /// The topology of `indices` (a triangle list) over `positions` (the bind pose, any unit): vertices
     /// with bit-identical positions are one vertex, so split UV seams do not open the surface.
     pub fn new(positions: &[Vec3], indices: &[u32]) -> Topology {
-        let mut id_of: HashMap<[u32; 3], u32> = HashMap::new();
-        let weld: Vec<u32> = positions
-            .iter()
-            .map(|p| {
-                let n = id_of.len() as u32;
-                *id_of.entry(p.to_array().map(f32::to_bits)).or_insert(n)
-            })
-            .collect();
+        // Welding by sorting the bit patterns: each vertex gets the lowest index of its position.
+        let mut order: Vec<([u32; 3], u32)> = positions.iter().enumerate().map(|(i, p)| (p.to_array().map(f32::to_bits), i as u32)).collect();
+        order.sort_unstable();
+        let mut weld = vec![0u32; positions.len()];
+        for group in order.chunk_by(|a, b| a.0 == b.0) {
+            for &(_, i) in group {
+                weld[i as usize] = group[0].1;
+            }
+        }
         let tris: Vec<[u32; 3]> = indices.chunks_exact(3).map(|t| [weld[t[0] as usize], weld[t[1] as usize], weld[t[2] as usize]]).collect();
-        let mut by_edge: HashMap<(u32, u32), Vec<u32>> = HashMap::new();
+        // Edges (welded, lower id first) with their triangle, sorted: the triangles of one edge are adjacent.
+        let mut edges: Vec<(u64, u32)> = Vec::with_capacity(3 * tris.len());
         for (t, tri) in tris.iter().enumerate() {
             for k in 0..3 {
                 let (a, b) = (tri[k], tri[(k + 1) % 3]);
                 if a != b {
-                    by_edge.entry((a.min(b), a.max(b))).or_default().push(t as u32);
+                    edges.push(((u64::from(a.min(b)) << 32) | u64::from(a.max(b)), t as u32));
                 }
             }
         }
+        edges.sort_unstable();
         let mut adjacent: Vec<(u32, u32)> = Vec::new();
-        for ts in by_edge.values() {
+        for ts in edges.chunk_by(|a, b| a.0 == b.0) {
             for i in 0..ts.len() {
                 for j in i + 1..ts.len() {
-                    adjacent.push((ts[i].min(ts[j]), ts[i].max(ts[j])));
+                    adjacent.push((ts[i].1.min(ts[j].1), ts[i].1.max(ts[j].1)));
                 }
             }
         }
@@ -78,13 +81,7 @@ impl Topology {
     /// triangles give 0.
     pub fn dihedrals(&self, positions: &[Vec3], indices: &[u32]) -> Vec<f64> {
         let normals = face_normals(positions, indices);
-        self.adjacent
-            .iter()
-            .map(|&(a, b)| {
-                let (na, nb) = (normals[a as usize], normals[b as usize]);
-                if na == DVec3::ZERO || nb == DVec3::ZERO { 0.0 } else { na.dot(nb).clamp(-1.0, 1.0).acos().to_degrees() }
-            })
-            .collect()
+        self.adjacent.iter().map(|&(a, b)| dihedral(normals[a as usize], normals[b as usize])).collect()
     }
 
     /// The adjacent triangle pairs (triangle numbers in `indices` order, `a < b`).
@@ -332,6 +329,12 @@ pub fn volume(positions: &[Vec3], indices: &[u32]) -> f64 {
         })
         .sum::<f64>()
         / 6.0
+}
+
+/// The angle (degrees) between two unit face normals ([`face_normals`]); 0 when either is zero (a
+/// degenerate triangle).
+pub fn dihedral(na: DVec3, nb: DVec3) -> f64 {
+    if na == DVec3::ZERO || nb == DVec3::ZERO { 0.0 } else { na.dot(nb).clamp(-1.0, 1.0).acos().to_degrees() }
 }
 
 /// Unit normals of the triangles (zero for a degenerate one).

@@ -722,8 +722,14 @@ impl TorsoMesh {
 /// world positions in metres. `bind_world` and `pose_world` are the skeleton's node transforms
 /// (`Skeleton::pose_world`) in the bind (rest) pose and the target pose.
 pub fn skin(mesh: &TorsoMesh, bind_world: &[DAffine3], pose_world: &[DAffine3]) -> Vec<Vec3> {
+    skin_positions(mesh, &mesh.positions, bind_world, pose_world)
+}
+
+/// [`skin`] of other bind-space positions (one per vertex of `mesh`, e.g. with morphs applied) on the
+/// mesh's joints and weights.
+pub fn skin_positions(mesh: &TorsoMesh, positions: &[Vec3], bind_world: &[DAffine3], pose_world: &[DAffine3]) -> Vec<Vec3> {
     let skinning: Vec<DAffine3> = bind_world.iter().zip(pose_world).map(|(b, p)| *p * b.inverse()).collect();
-    mesh.positions
+    positions
         .iter()
         .zip(mesh.joints.iter().zip(&mesh.weights))
         .map(|(p, (j, w))| {
