@@ -179,6 +179,76 @@ def region_volume(co, tri, loops):
     return v
 
 
+def played_body(arm, names):
+    """The armature's largest skinned mesh and its triangles, adjacent pairs, torso triangles (at least half
+    weighted to the chain `names`) and the torso's boundary loops over welded vertices."""
+    body = max(skinned_meshes(arm), key=lambda o: len(o.data.vertices))
+    me = body.data
+    me.calc_loop_triangles()
+    tri = np.empty(len(me.loop_triangles) * 3, dtype=np.int64)
+    me.loop_triangles.foreach_get("vertices", tri)
+    tri = tri.reshape(-1, 3)
+    chain_set = set(names)
+    gname = {g.index: g.name for g in body.vertex_groups}
+    share = np.array([sum(g.weight for g in v.groups if gname[g.group] in chain_set) for v in me.vertices])
+    torso = tri[np.all(share[tri] >= 0.5, axis=1)]
+    pairs = edge_pairs(tri)
+    # Vertices at one bind position (split at UV seams) are one vertex of the torso's boundary.
+    local = np.empty(len(me.vertices) * 3, dtype=np.float32)
+    me.vertices.foreach_get("co", local)
+    _, first, inverse = np.unique(local.reshape(-1, 3), axis=0, return_index=True, return_inverse=True)
+    loops = boundary_loops(torso, first[inverse.reshape(-1)])
+    return body, tri, torso, pairs, loops
+
+
+def bind_pose(arm, body, tri, torso, pairs, loops):
+    """The torso's and the whole mesh's volume and the folds in the bind pose: the armature at rest, the
+    shape keys at the basis (as check_blender.rest_mesh_state); the pose is restored afterwards."""
+    me = body.data
+    arm.data.pose_position = "REST"
+    lock, active = body.show_only_shape_key, body.active_shape_key_index
+    if me.shape_keys:
+        body.show_only_shape_key, body.active_shape_key_index = True, 0
+    bpy.context.view_layer.update()
+    co0 = positions(body)
+    v0 = region_volume(co0, torso, loops)
+    # The whole mesh's signed volume (no caps: a glTF mesh split at UV seams is closed in space, and
+    # capping its seams as if they were holes would add false faces).
+    b0 = torso_volume(co0, tri, np.zeros(3))
+    fold0 = folded(co0, tri, pairs)
+    arm.data.pose_position = "POSE"
+    body.show_only_shape_key, body.active_shape_key_index = lock, active
+    bpy.context.view_layer.update()
+    return v0, b0, fold0
+
+
+def check_clip(tag, frames, body, tri, torso, pairs, loops, rest, name, folds_measured):
+    """Volumes (whole mesh and torso) and new folds over the keys `frames` of clip `name` (its action in
+    use), against the bind pose `rest` = (torso volume, whole volume, folds)."""
+    v0, b0, fold0 = rest
+    worst, new_folds, at, fold_at, whole = 0.0, 0, None, None, 0.0
+    for fr in frames:
+        set_frame(fr)
+        co = positions(body)
+        wb = torso_volume(co, tri, np.zeros(3)) / b0 - 1.0
+        whole = wb if abs(wb) > abs(whole) else whole
+        e = region_volume(co, torso, loops) / v0 - 1.0
+        if abs(e) >= abs(worst):
+            worst, at = e, fr
+        f = int(np.sum(folded(co, tri, pairs) & ~fold0))
+        if f > new_folds:
+            new_folds, fold_at = f, fr
+    check(abs(whole) <= TOL_TORSO_VOLUME, f"{tag}: `{name}`: the whole mesh's volume within ±{TOL_TORSO_VOLUME * 100:.0f} % of the bind pose at {len(frames)} keys",
+          f"worst {whole * 100:+.2f} % of {b0 * 1000:.1f} L")
+    check(abs(worst) <= TOL_TORSO_VOLUME, f"{tag}: `{name}`: the torso's volume within ±{TOL_TORSO_VOLUME * 100:.0f} % of the bind pose at {len(frames)} keys",
+          f"worst {worst * 100:+.2f} % at frame {at} of {v0 * 1000:.1f} L")
+    folds = f"{new_folds} new folds (> {FOLD_DEGREES:.0f}°) at the worst key" + (f", frame {fold_at}" if fold_at is not None else "")
+    if folds_measured:
+        print(f"MEASURED {tag}: `{name}`: {folds} over {len(frames)} keys (not checked: --folds-measured)")
+    else:
+        check(new_folds == 0, f"{tag}: `{name}`: no new folds (> {FOLD_DEGREES:.0f}°) at {len(frames)} keys", folds)
+
+
 def check_played(played, folds_measured=False):
     tag = os.path.basename(played)
     doc, _ = read_gltf(played)
@@ -198,43 +268,12 @@ def check_played(played, folds_measured=False):
         return
     arm = arms[0]
     rest_f = rest_frames(arm, names)
-    meshes = skinned_meshes(arm)
-    if not check(len(meshes) >= 1, f"{tag}: a mesh is skinned to the armature"):
+    if not check(len(skinned_meshes(arm)) >= 1, f"{tag}: a mesh is skinned to the armature"):
         return
-    body = max(meshes, key=lambda o: len(o.data.vertices))
-    me = body.data
-    me.calc_loop_triangles()
-    tri = np.empty(len(me.loop_triangles) * 3, dtype=np.int64)
-    me.loop_triangles.foreach_get("vertices", tri)
-    tri = tri.reshape(-1, 3)
-    chain_set = set(names)
-    gname = {g.index: g.name for g in body.vertex_groups}
-    share = np.array([sum(g.weight for g in v.groups if gname[g.group] in chain_set) for v in me.vertices])
-    torso = tri[np.all(share[tri] >= 0.5, axis=1)]
-    pairs = edge_pairs(tri)
-    # Vertices at one bind position (split at UV seams) are one vertex of the torso's boundary.
-    local = np.empty(len(me.vertices) * 3, dtype=np.float32)
-    me.vertices.foreach_get("co", local)
-    _, first, inverse = np.unique(local.reshape(-1, 3), axis=0, return_index=True, return_inverse=True)
-    loops = boundary_loops(torso, first[inverse.reshape(-1)])
-
-    # The bind pose: the armature at rest, the shape keys at the basis (as check_blender.rest_mesh_state).
-    arm.data.pose_position = "REST"
-    lock, active = body.show_only_shape_key, body.active_shape_key_index
-    if me.shape_keys:
-        body.show_only_shape_key, body.active_shape_key_index = True, 0
-    bpy.context.view_layer.update()
-    co0 = positions(body)
-    v0 = region_volume(co0, torso, loops)
-    # The whole mesh's signed volume (no caps: a glTF mesh split at UV seams is closed in space, and
-    # capping its seams as if they were holes would add false faces).
-    b0 = torso_volume(co0, tri, np.zeros(3))
-    fold0 = folded(co0, tri, pairs)
-    arm.data.pose_position = "POSE"
-    body.show_only_shape_key, body.active_shape_key_index = lock, active
-    bpy.context.view_layer.update()
-    check(v0 > 0, f"{tag}: the torso ({len(torso)} of {len(tri)} triangles, {len(loops)} boundary loops closed by fans) has a positive volume",
-          f"{v0 * 1000:.2f} L")
+    body, tri, torso, pairs, loops = played_body(arm, names)
+    rest = bind_pose(arm, body, tri, torso, pairs, loops)
+    check(rest[0] > 0, f"{tag}: the torso ({len(torso)} of {len(tri)} triangles, {len(loops)} boundary loops closed by fans) has a positive volume",
+          f"{rest[0] * 1000:.2f} L")
     actions = {a.name: a for a in bpy.data.actions}
     for a in anims:
         name = a["name"]
@@ -247,27 +286,7 @@ def check_played(played, folds_measured=False):
             continue
         use_action(arm, act)
         sums_over_keys(tag, f"`{name}`", arm, names, parents, rest_w, rest_f, frames, targets)
-        worst, new_folds, at, fold_at, whole = 0.0, 0, None, None, 0.0
-        for fr in frames:
-            set_frame(fr)
-            co = positions(body)
-            wb = torso_volume(co, tri, np.zeros(3)) / b0 - 1.0
-            whole = wb if abs(wb) > abs(whole) else whole
-            e = region_volume(co, torso, loops) / v0 - 1.0
-            if abs(e) >= abs(worst):
-                worst, at = e, fr
-            f = int(np.sum(folded(co, tri, pairs) & ~fold0))
-            if f > new_folds:
-                new_folds, fold_at = f, fr
-        check(abs(whole) <= TOL_TORSO_VOLUME, f"{tag}: `{name}`: the whole mesh's volume within ±{TOL_TORSO_VOLUME * 100:.0f} % of the bind pose at {len(frames)} keys",
-              f"worst {whole * 100:+.2f} % of {b0 * 1000:.1f} L")
-        check(abs(worst) <= TOL_TORSO_VOLUME, f"{tag}: `{name}`: the torso's volume within ±{TOL_TORSO_VOLUME * 100:.0f} % of the bind pose at {len(frames)} keys",
-              f"worst {worst * 100:+.2f} % at frame {at} of {v0 * 1000:.1f} L")
-        folds = f"{new_folds} new folds (> {FOLD_DEGREES:.0f}°) at the worst key" + (f", frame {fold_at}" if fold_at is not None else "")
-        if folds_measured:
-            print(f"MEASURED {tag}: `{name}`: {folds} over {len(frames)} keys (not checked: --folds-measured)")
-        else:
-            check(new_folds == 0, f"{tag}: `{name}`: no new folds (> {FOLD_DEGREES:.0f}°) at {len(frames)} keys", folds)
+        check_clip(tag, frames, body, tri, torso, pairs, loops, rest, name, folds_measured)
 
 
 def main(argv):

@@ -97,11 +97,12 @@ done
 "$bin" pose --rig female-5 --target -52,58,-7 --onto "$out/pose_female-5_smooth_rest.glb" -o "$out/onto_female-5_fig1.glb" >/dev/null
 
 # Characters nobody here wrote: the CC0 MakeHuman base mesh with its own mixamo and game_engine rigs and
-# weights, exported by Blender's glTF exporter (scripts/make_characters.py; the data is fetched on first use).
+# weights, exported by Blender's glTF exporter, and the mixamo one as a VRM 1.0 model (its bones found through
+# the VRMC_vrm humanoid map; scripts/make_characters.py; the data is fetched on first use).
 echo "== test characters (MakeHuman CC0, scripts/make_characters.py)"
 chars="$out/characters"
 "$SPINERIG_PYTHON" scripts/make_characters.py "$chars" 2>&1 | grep -E '^wrote|Error|error' || { echo "== FAILED: make_characters.py"; exit 1; }
-node scripts/validate_gltf.mjs "$chars"/*.glb
+node scripts/validate_gltf.mjs "$chars"/*.glb "$chars"/*.vrm
 echo "== rigs/body/ regenerates from the same wheel (scripts/extract_makehuman.py --check)"
 "$SPINERIG_PYTHON" scripts/extract_makehuman.py --check
 echo "== test characters bound and played: no new folds or intersections, volume ±2 % (cargo test -- --ignored test_characters)"
@@ -112,8 +113,8 @@ bound="$out/bound"
 mkdir -p "$bound"
 "$bin" bake breathing --skeleton vrm --quiet -o "$bound/vrm_skeleton.glb"
 bind_checks=()
-for c in "$chars/makehuman_mixamo.glb" "$chars/makehuman_game_engine.glb" "$bound/vrm_skeleton.glb"; do
-  stem="$(basename "$c" .glb)"
+for c in "$chars/makehuman_mixamo.glb" "$chars/makehuman_game_engine.glb" "$chars/makehuman_vrm.vrm" "$bound/vrm_skeleton.glb"; do
+  stem="$(basename "$c")"; stem="${stem%.*}"
   "$bin" bind "$c" --quiet -o "$bound/${stem}_bound.glb"
   "$bin" bake breathing roll circle --onto "$bound/${stem}_bound.glb" --quiet -o "$bound/${stem}_played.glb" -o "$bound/${stem}_played.usda"
   # The VRM-named skeleton carries spinerig's own torso re-skinned onto three spine bones: bound back
@@ -164,8 +165,8 @@ run_check "$out/check_usd.log" scripts/check_usd.py "${usdas[@]}" "${pairs[@]}"
 rt="$out/retarget"
 mkdir -p "$rt"
 rt_checks=()
-for s in mixamo ue5 vrm unity "$chars/makehuman_mixamo.glb" "$chars/makehuman_game_engine.glb"; do
-  stem="$(basename "$s" .glb)"
+for s in mixamo ue5 vrm unity "$chars/makehuman_mixamo.glb" "$chars/makehuman_game_engine.glb" "$chars/makehuman_vrm.vrm"; do
+  stem="$(basename "$s")"; stem="${stem%.*}"
   "$bin" bake breathing roll circle --skeleton "$s" --quiet -o "$rt/$stem.glb" --report "$rt/$stem.json"
   # MakeHuman's game_engine skeleton has one rigid bone (spine_03) over the whole thorax: its end cannot
   # follow the vertebral chain closer than the chord's shortening in the roll's deep flexion (~35 mm).

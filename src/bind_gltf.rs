@@ -56,6 +56,12 @@ pub struct FileBindOptions {
 /// the MakeHuman test characters in the roll's deepest flexion (1 and 7 new folds at 0.8, none at 1).
 const SEAM: f64 = 1.0;
 
+/// How far from the shoulder girdles' skin a character's torso skin rides the girdle's vertebra
+/// ([`bind::ride_girdles`]), metres at the rig's scale. The built-in figure's 16 cm
+/// ([`crate::asset::GIRDLE_RADIUS`]) folds the built-in figure bound as a file (12 new folds in the roll)
+/// and the MakeHuman test characters (2–3); 12 cm leaves none on any of them over the clips.
+const GIRDLE_RADIUS: f64 = 0.12;
+
 fn bad(file: &str, field: impl Into<String>, problem: impl Into<String>) -> Error {
     Error::invalid(file, field, problem)
 }
@@ -127,7 +133,6 @@ fn faces_back(points: &[DVec3], hips: DVec3, vrm0: bool) -> bool {
 fn read_prims(doc: &GltfFile, world: &[DAffine3]) -> Result<Vec<Prim>> {
     let src = doc.source.as_str();
     let g = gltf::Gltf::from_slice(&doc.to_glb()).map_err(|e| bad(src, "(file)", format!("cannot be read back ({e})")))?;
-    let buf = |_: gltf::Buffer| Some(doc.bin.as_slice());
     let mut out = Vec::new();
     let mut seen = HashSet::new();
     for node in g.nodes() {
@@ -135,90 +140,128 @@ fn read_prims(doc: &GltfFile, world: &[DAffine3]) -> Result<Vec<Prim>> {
         if !seen.insert((mesh.index(), skin.index())) {
             continue;
         }
-        let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
-        let ibm: Vec<DMat4> = match skin.reader(buf).read_inverse_bind_matrices() {
-            Some(m) => m.map(|c| DMat4::from_cols_array_2d(&c.map(|r| r.map(f64::from)))).collect(),
-            None => vec![DMat4::IDENTITY; joints.len()],
-        };
-        if ibm.len() < joints.len() {
-            return Err(bad(src, format!("skins[{}].inverseBindMatrices", skin.index()), "has fewer matrices than the skin has joints"));
-        }
-        let skinning: Vec<DMat4> = joints.iter().zip(&ibm).map(|(&j, m)| DMat4::from(world[j]) * *m).collect();
+        let (joints, skinning) = skin_matrices(doc, &skin, world)?;
         for p in mesh.primitives() {
-            let r = p.reader(buf);
-            let Some(pos) = r.read_positions() else { continue };
-            let pos: Vec<DVec3> = pos.map(|x| DVec3::from(x.map(f64::from))).collect();
-            let nor: Vec<DVec3> = r.read_normals().map(|n| n.map(|x| DVec3::from(x.map(f64::from))).collect()).unwrap_or_else(|| vec![DVec3::Y; pos.len()]);
-            let mut sets = Vec::new();
-            let (mut js, mut ws) = (Vec::new(), Vec::new());
-            let attr = |name: String| p.attributes().find(|(s, _)| s.to_string() == name).map(|(_, a)| a.index());
-            for set in 0.. {
-                let (Some(ja), Some(wa)) = (attr(format!("JOINTS_{set}")), attr(format!("WEIGHTS_{set}"))) else { break };
-                let (Some(j), Some(w)) = (r.read_joints(set), r.read_weights(set)) else { break };
-                let j: Vec<[u16; 4]> = j.into_u16().collect();
-                let w: Vec<[f32; 4]> = w.into_f32().collect();
-                if j.len() != pos.len() || w.len() != pos.len() {
-                    return Err(bad(src, format!("meshes[{}].primitives[{}]", mesh.index(), p.index()), "has skin attributes of another length than POSITION"));
-                }
-                if let Some(bad_slot) = j.iter().flatten().find(|&&s| s as usize >= joints.len()) {
-                    return Err(bad(
-                        src,
-                        format!("meshes[{}].primitives[{}].attributes.JOINTS_{set}", mesh.index(), p.index()),
-                        format!("names joint {bad_slot} but skin {} has {} joints", skin.index(), joints.len()),
-                    ));
-                }
-                sets.push((ja, wa));
-                js.push(j);
-                ws.push(w);
-            }
-            if sets.is_empty() {
-                continue;
-            }
-            layout(&doc.json, sets[0].0, src)?;
-            layout(&doc.json, sets[0].1, src)?;
-            let n = pos.len();
-            let mut wp = Vec::with_capacity(n);
-            let mut wn = Vec::with_capacity(n);
-            let mut joints_v = vec![Vec::new(); n];
-            let mut weights_v = vec![Vec::new(); n];
-            for i in 0..n {
-                let mut m = DMat4::ZERO;
-                let mut total = 0.0;
-                for s in 0..sets.len() {
-                    for k in 0..4 {
-                        let w = f64::from(ws[s][i][k]);
-                        if w > 0.0 {
-                            m += skinning[js[s][i][k] as usize] * w;
-                            total += w;
-                        }
-                    }
-                    joints_v[i].push(js[s][i]);
-                    weights_v[i].push(ws[s][i]);
-                }
-                let m = if total > 0.0 { m * (1.0 / total) } else { DMat4::from(world[node.index()]) };
-                wp.push(m.transform_point3(pos[i]));
-                wn.push(DMat3::from_mat4(m).mul_vec3(nor[i]).normalize_or(DVec3::Y));
-            }
-            let indices: Vec<u32> = match r.read_indices() {
-                Some(ix) => ix.into_u32().collect(),
-                None => (0..n as u32).collect(),
-            };
-            let to_world = joints.first().map_or(DMat3::IDENTITY, |_| DMat3::from_mat4(skinning[0]));
-            out.push(Prim {
-                mesh: mesh.index(),
-                prim: p.index(),
-                skin: skin.index(),
-                sets,
-                joints: transpose(joints_v),
-                weights: transpose(weights_v),
-                world: wp,
-                normals: wn,
-                indices,
-                to_world,
-            });
+            let at = PrimAt { mesh: mesh.index(), skin: skin.index(), joints: joints.len(), node_world: world[node.index()] };
+            out.extend(read_prim(doc, &p, &at, &skinning)?);
         }
     }
     Ok(out)
+}
+
+/// Where a primitive is read: its mesh, its skin (and how many joints that has), its node's world rest.
+struct PrimAt {
+    mesh: usize,
+    skin: usize,
+    joints: usize,
+    node_world: DAffine3,
+}
+
+/// A skin's joint nodes and, per joint, bind space to world at rest (`world[joint] · inverse bind`).
+fn skin_matrices(doc: &GltfFile, skin: &gltf::Skin, world: &[DAffine3]) -> Result<(Vec<usize>, Vec<DMat4>)> {
+    let buf = |_: gltf::Buffer| Some(doc.bin.as_slice());
+    let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+    let ibm: Vec<DMat4> = match skin.reader(buf).read_inverse_bind_matrices() {
+        Some(m) => m.map(|c| DMat4::from_cols_array_2d(&c.map(|r| r.map(f64::from)))).collect(),
+        None => vec![DMat4::IDENTITY; joints.len()],
+    };
+    if ibm.len() < joints.len() {
+        return Err(bad(&doc.source, format!("skins[{}].inverseBindMatrices", skin.index()), "has fewer matrices than the skin has joints"));
+    }
+    let skinning = joints.iter().zip(&ibm).map(|(&j, m)| DMat4::from(world[j]) * *m).collect();
+    Ok((joints, skinning))
+}
+
+/// One primitive with POSITION and at least one JOINTS_k/WEIGHTS_k set, or `None` without them.
+fn read_prim(doc: &GltfFile, p: &gltf::Primitive, at: &PrimAt, skinning: &[DMat4]) -> Result<Option<Prim>> {
+    let src = doc.source.as_str();
+    let buf = |_: gltf::Buffer| Some(doc.bin.as_slice());
+    let r = p.reader(buf);
+    let Some(pos) = r.read_positions() else { return Ok(None) };
+    let pos: Vec<DVec3> = pos.map(|x| DVec3::from(x.map(f64::from))).collect();
+    let nor: Vec<DVec3> = r.read_normals().map(|n| n.map(|x| DVec3::from(x.map(f64::from))).collect()).unwrap_or_else(|| vec![DVec3::Y; pos.len()]);
+    let mut sets = Vec::new();
+    let (mut js, mut ws) = (Vec::new(), Vec::new());
+    let attr = |name: String| p.attributes().find(|(s, _)| s.to_string() == name).map(|(_, a)| a.index());
+    for set in 0.. {
+        let (Some(ja), Some(wa)) = (attr(format!("JOINTS_{set}")), attr(format!("WEIGHTS_{set}"))) else { break };
+        let (Some(j), Some(w)) = (r.read_joints(set), r.read_weights(set)) else { break };
+        let j: Vec<[u16; 4]> = j.into_u16().collect();
+        let w: Vec<[f32; 4]> = w.into_f32().collect();
+        if j.len() != pos.len() || w.len() != pos.len() {
+            return Err(bad(src, format!("meshes[{}].primitives[{}]", at.mesh, p.index()), "has skin attributes of another length than POSITION"));
+        }
+        if let Some(bad_slot) = j.iter().flatten().find(|&&s| s as usize >= at.joints) {
+            return Err(bad(
+                src,
+                format!("meshes[{}].primitives[{}].attributes.JOINTS_{set}", at.mesh, p.index()),
+                format!("names joint {bad_slot} but skin {} has {} joints", at.skin, at.joints),
+            ));
+        }
+        sets.push((ja, wa));
+        js.push(j);
+        ws.push(w);
+    }
+    if sets.is_empty() {
+        return Ok(None);
+    }
+    layout(&doc.json, sets[0].0, src)?;
+    layout(&doc.json, sets[0].1, src)?;
+    let (world, normals, joints_v, weights_v) = rest_vertices(&pos, &nor, &js, &ws, skinning, at.node_world);
+    let indices: Vec<u32> = match r.read_indices() {
+        Some(ix) => ix.into_u32().collect(),
+        None => (0..pos.len() as u32).collect(),
+    };
+    let to_world = if at.joints > 0 { DMat3::from_mat4(skinning[0]) } else { DMat3::IDENTITY };
+    Ok(Some(Prim {
+        mesh: at.mesh,
+        prim: p.index(),
+        skin: at.skin,
+        sets,
+        joints: transpose(joints_v),
+        weights: transpose(weights_v),
+        world,
+        normals,
+        indices,
+        to_world,
+    }))
+}
+
+/// Rest-pose world positions and normals of a primitive's vertices, skinned by their `js`/`ws` sets
+/// (`node_world` where a vertex has no weight), and its influences per vertex per set.
+#[allow(clippy::type_complexity)]
+fn rest_vertices(
+    pos: &[DVec3],
+    nor: &[DVec3],
+    js: &[Vec<[u16; 4]>],
+    ws: &[Vec<[f32; 4]>],
+    skinning: &[DMat4],
+    node_world: DAffine3,
+) -> (Vec<DVec3>, Vec<DVec3>, Vec<Vec<[u16; 4]>>, Vec<Vec<[f32; 4]>>) {
+    let n = pos.len();
+    let mut wp = Vec::with_capacity(n);
+    let mut wn = Vec::with_capacity(n);
+    let mut joints_v = vec![Vec::new(); n];
+    let mut weights_v = vec![Vec::new(); n];
+    for i in 0..n {
+        let mut m = DMat4::ZERO;
+        let mut total = 0.0;
+        for s in 0..js.len() {
+            for k in 0..4 {
+                let w = f64::from(ws[s][i][k]);
+                if w > 0.0 {
+                    m += skinning[js[s][i][k] as usize] * w;
+                    total += w;
+                }
+            }
+            joints_v[i].push(js[s][i]);
+            weights_v[i].push(ws[s][i]);
+        }
+        let m = if total > 0.0 { m * (1.0 / total) } else { DMat4::from(node_world) };
+        wp.push(m.transform_point3(pos[i]));
+        wn.push(DMat3::from_mat4(m).mul_vec3(nor[i]).normalize_or(DVec3::Y));
+    }
+    (wp, wn, joints_v, weights_v)
 }
 
 /// Per vertex per set → per set per vertex.
@@ -257,7 +300,6 @@ pub fn bind_file(doc: &GltfFile, rig: &Rig, opts: &FileBindOptions) -> Result<(G
     let chain = doc.find_spine(opts.spine.as_deref())?;
     chain.check(&doc.tree, &src)?;
     let tree = &doc.tree;
-    let nn = tree.names.len();
     let world = tree.world_rest();
     let replaced: Vec<usize> = std::iter::once(chain.hips).chain(chain.spine.iter().copied()).collect();
     let prims = read_prims(doc, &world)?;
@@ -265,41 +307,8 @@ pub fn bind_file(doc: &GltfFile, rig: &Rig, opts: &FileBindOptions) -> Result<(G
         return Err(bad(&src, "meshes", "has no skinned primitive with POSITION, JOINTS_0 and WEIGHTS_0; export the skin weights"));
     }
 
-    // Canonical frame: +Y up (glTF), facing +Z; the chain is placed there and turned back.
-    let all: Vec<DVec3> = prims.iter().flat_map(|p| p.world.iter().copied()).collect();
-    let vrm0 = doc.json["extensions"].get("VRM").is_some();
-    let back = faces_back(&all, world[chain.hips].translation, vrm0);
-    let turn = if back { DAffine3::from_rotation_y(std::f64::consts::PI) } else { DAffine3::IDENTITY };
+    let Fitted { turn, back, names, renamed, skins, rig_s, scale, placed, skinned } = fit_character(doc, &chain, &replaced, &prims, &world, rig)?;
     let canon = |p: DVec3| turn.transform_point3(p);
-
-    // Bones: every node, parents first; the mesh's influences on them.
-    let (order, bone_of) = parents_first(tree);
-    let skel0 = Skeleton::from_rig(rig);
-    let (names, renamed) = rename_clashes(&tree.names, &replaced, &skel0);
-    let bones: Vec<Bone> = order.iter().map(|&i| Bone { name: names[i].clone(), parent: tree.parents[i].map(|p| bone_of[p]), rest: turn * world[i] }).collect();
-    let skins: Vec<Vec<usize>> = doc.json["skins"]
-        .as_array()
-        .map(|s| s.iter().map(|x| x["joints"].as_array().map(|j| j.iter().map(|v| v.as_u64().unwrap_or(0) as usize).collect()).unwrap_or_default()).collect())
-        .unwrap_or_default();
-    let mesh = merge_prims(&prims, &skins, &bone_of, turn, &src)?;
-
-    // Scale: the rig's top joint at the height of the character's neck above its feet.
-    let neck = canon(world[chain.neck].translation);
-    let hips = canon(world[chain.hips].translation);
-    let Extent { floor, top, whole, scale } = fit_scale(&mesh, rig, &skel0, neck, hips, &src)?;
-    let rig_s = scaled_chain(rig, scale);
-    let near_top: Vec<&Vec3> = mesh.positions.iter().filter(|p| f64::from(p.y) > top - 0.02 * scale).collect();
-    let head_xz = near_top.iter().fold(DVec3::ZERO, |a, p| a + p.as_dvec3()) / near_top.len().max(1) as f64;
-    let character = Character { mesh, bones };
-    let spine_bones: Vec<usize> = replaced.iter().map(|&i| bone_of[i]).collect();
-    let bopts = BindOptions {
-        mode: SkinMode::Smooth,
-        back_depth: rig_s.anthropometry.back_depth,
-        sacrum_height: Some(if whole { floor + rig_s.anthropometry.sacrum_height } else { hips.y }),
-        head_site: Some(DVec3::new(head_xz.x, top, head_xz.z)),
-        seam: SEAM,
-    };
-    let placed = bind::place(&character, &spine_bones, &rig_s, &bopts).map_err(|e| bad(&src, "spine", format!("{e}")))?;
     let n = rig_s.joints.len();
     let cw = placed.skeleton.pose_world(&rig_s.rest_pose());
     let unturn = turn.inverse();
@@ -314,19 +323,7 @@ pub fn bind_file(doc: &GltfFile, rig: &Rig, opts: &FileBindOptions) -> Result<(G
     let spine_y: Vec<f64> = chain.spine.iter().map(|&b| canon(world[b].translation).y).collect();
     let mut node_of = nearest_joints(chain.hips, &chain.spine, &spine_y, &cw, n);
     let mut out = doc.clone();
-    let mut next = nn;
-    for slot in node_of.iter_mut() {
-        if *slot == usize::MAX {
-            *slot = next;
-            next += 1;
-            out.json["nodes"].as_array_mut().expect("nodes").push(json!({}));
-        }
-    }
-    for (old, new) in &renamed {
-        if let Some(node) = tree.names.iter().position(|x| x == old) {
-            out.json["nodes"][node]["name"] = json!(new);
-        }
-    }
+    add_chain_nodes(&mut out, &tree.names, &mut node_of, &renamed);
 
     // Re-parent the children of the replaced bones onto the vertebra at their level.
     let (kids, moved, reparented) = reparent_children(&mut out, tree, &world, &replaced, chain.neck, &placed, &names, &chain_world, turn);
@@ -338,7 +335,7 @@ pub fn bind_file(doc: &GltfFile, rig: &Rig, opts: &FileBindOptions) -> Result<(G
 
     // Weights: each vertex's share on the replaced bones split over the chain's slices, written into
     // the slots those bones held (then free slots, then a second set); every other pair kept as it was.
-    let changed = split_weights(&mut out, &prims, &skins, &slot_of, &replaced, &placed, &node_of, turn, &src)?;
+    let changed = split_weights(&mut out, &prims, &skins, &slot_of, &replaced, &skinned, &placed, &node_of, turn, &src)?;
     let total_vertices: usize = prims.iter().map(|p| p.world.len()).sum();
 
     // Animations: channels of replaced bones dropped, those of re-parented bones re-expressed in
@@ -349,19 +346,12 @@ pub fn bind_file(doc: &GltfFile, rig: &Rig, opts: &FileBindOptions) -> Result<(G
     // Corrective morphs fitted to the character's mesh.
     let mut correctives = 0;
     if opts.correctives {
-        let skinned = placed.skin(&character.mesh);
         let morphs = correctives_for(&rig_s, &placed.skeleton, &skinned, &placed.spine_weight);
         correctives = morphs.len();
         add_morphs(&mut out, &prims, &morphs, unturn);
     }
-    let scene = out.json["scene"].as_u64().unwrap_or(0) as usize;
-    if let Some(sc) = out.json["scenes"].get_mut(scene) {
-        if !sc["extras"].is_object() {
-            sc["extras"] = json!({});
-        }
-        let names: Vec<&str> = replaced.iter().map(|&i| tree.names[i].as_str()).collect();
-        sc["extras"]["spinerig_bind"] = json!({"rig": rig.name, "scale": scale, "replaced": names});
-    }
+    let replaced_names: Vec<&str> = replaced.iter().map(|&i| tree.names[i].as_str()).collect();
+    record_bind(&mut out, &json!({"rig": rig.name, "scale": scale, "replaced": replaced_names}));
     out.sync_buffer();
     let out = GltfFile::from_bytes(&out.to_glb(), &src, None)?;
     let report = BindReport {
@@ -375,6 +365,94 @@ pub fn bind_file(doc: &GltfFile, rig: &Rig, opts: &FileBindOptions) -> Result<(G
         dropped_channels: dropped,
     };
     Ok((out, report))
+}
+
+/// A character fitted by [`fit_character`]: the canonical frame, its node names, the rig's chain scaled
+/// to it and placed in it, and its merged mesh skinned on the placed skeleton.
+struct Fitted {
+    /// The canonical frame (a half turn about Y when the character faces −Z).
+    turn: DAffine3,
+    back: bool,
+    /// Every node's name, clashes with the chain renamed, and the renames.
+    names: Vec<String>,
+    renamed: Vec<(String, String)>,
+    skins: Vec<Vec<usize>>,
+    rig_s: Rig,
+    scale: f64,
+    placed: bind::Placement,
+    /// The merged mesh on `placed.skeleton`, the girdle skin riding its vertebra.
+    skinned: TorsoMesh,
+}
+
+/// Puts the character's bones and merged mesh in the canonical frame (+Y up, facing +Z), scales the
+/// rig's chain to it and places it ([`bind::place`]); the skin next to the shoulder girdles rides the
+/// girdle's vertebra, as on the built-in figure ([`bind::ride_girdles`]).
+fn fit_character(doc: &GltfFile, chain: &crate::retarget::SpineChain, replaced: &[usize], prims: &[Prim], world: &[DAffine3], rig: &Rig) -> Result<Fitted> {
+    let (src, tree) = (doc.source.as_str(), &doc.tree);
+    let all: Vec<DVec3> = prims.iter().flat_map(|p| p.world.iter().copied()).collect();
+    let vrm0 = doc.json["extensions"].get("VRM").is_some();
+    let back = faces_back(&all, world[chain.hips].translation, vrm0);
+    let turn = if back { DAffine3::from_rotation_y(std::f64::consts::PI) } else { DAffine3::IDENTITY };
+    let canon = |p: DVec3| turn.transform_point3(p);
+
+    // Bones: every node, parents first; the mesh's influences on them.
+    let (order, bone_of) = parents_first(tree);
+    let skel0 = Skeleton::from_rig(rig);
+    let (names, renamed) = rename_clashes(&tree.names, replaced, &skel0);
+    let bones: Vec<Bone> = order.iter().map(|&i| Bone { name: names[i].clone(), parent: tree.parents[i].map(|p| bone_of[p]), rest: turn * world[i] }).collect();
+    let skins = skin_joints(doc);
+    let mesh = merge_prims(prims, &skins, &bone_of, turn, src)?;
+
+    // Scale: the rig's top joint at the height of the character's neck above its feet.
+    let neck = canon(world[chain.neck].translation);
+    let hips = canon(world[chain.hips].translation);
+    let Extent { floor, top, whole, scale } = fit_scale(&mesh, rig, &skel0, neck, hips, src)?;
+    let rig_s = scaled_chain(rig, scale);
+    let near_top: Vec<&Vec3> = mesh.positions.iter().filter(|p| f64::from(p.y) > top - 0.02 * scale).collect();
+    let head_xz = near_top.iter().fold(DVec3::ZERO, |a, p| a + p.as_dvec3()) / near_top.len().max(1) as f64;
+    let character = Character { mesh, bones };
+    let spine_bones: Vec<usize> = replaced.iter().map(|&i| bone_of[i]).collect();
+    let bopts = BindOptions {
+        mode: SkinMode::Smooth,
+        back_depth: rig_s.anthropometry.back_depth,
+        sacrum_height: Some(if whole { floor + rig_s.anthropometry.sacrum_height } else { hips.y }),
+        head_site: Some(DVec3::new(head_xz.x, top, head_xz.z)),
+        seam: SEAM,
+    };
+    let placed = bind::place(&character, &spine_bones, &rig_s, &bopts).map_err(|e| bad(src, "spine", format!("{e}")))?;
+    let cw = placed.skeleton.pose_world(&rig_s.rest_pose());
+    let mut skinned = placed.skin(&character.mesh);
+    bind::ride_girdles(&placed.skeleton, &cw, &mut skinned, GIRDLE_RADIUS * scale);
+    Ok(Fitted { turn, back, names, renamed, skins, rig_s, scale, placed, skinned })
+}
+
+/// Appends a node for every chain node without one (`usize::MAX` in `node_of`, set to the new index)
+/// after the file's nodes (`names`), and writes the renames of nodes whose names the chain uses.
+fn add_chain_nodes(out: &mut GltfFile, names: &[String], node_of: &mut [usize], renamed: &[(String, String)]) {
+    let mut next = names.len();
+    for slot in node_of.iter_mut() {
+        if *slot == usize::MAX {
+            *slot = next;
+            next += 1;
+            out.json["nodes"].as_array_mut().expect("nodes").push(json!({}));
+        }
+    }
+    for (old, new) in renamed {
+        if let Some(node) = names.iter().position(|x| x == old) {
+            out.json["nodes"][node]["name"] = json!(new);
+        }
+    }
+}
+
+/// Records what bind did in the default scene's `extras.spinerig_bind`.
+fn record_bind(out: &mut GltfFile, info: &Value) {
+    let scene = out.json["scene"].as_u64().unwrap_or(0) as usize;
+    if let Some(sc) = out.json["scenes"].get_mut(scene) {
+        if !sc["extras"].is_object() {
+            sc["extras"] = json!({});
+        }
+        sc["extras"]["spinerig_bind"] = info.clone();
+    }
 }
 
 /// Writes the chain's nodes (`node_of[c]` for chain node `c`): names, local transforms (the sacrum's
@@ -639,9 +717,10 @@ fn join_skins(
     slot_of
 }
 
-/// Splits each vertex's share on the replaced bones over the chain's slices, written into the slots
-/// those bones held (then free slots, then a second set); every other pair is kept. Returns the
-/// number of vertices changed.
+/// Splits each vertex's share on the replaced bones over the chain's nodes in the proportions
+/// `skinned` (the merged mesh on the placed skeleton: the slices, the girdle ride) gives them, written
+/// into the slots those bones held (then free slots, then a second set); every other pair is kept.
+/// Returns the number of vertices changed.
 #[allow(clippy::too_many_arguments)]
 fn split_weights(
     out: &mut GltfFile,
@@ -649,16 +728,20 @@ fn split_weights(
     skins: &[Vec<usize>],
     slot_of: &[HashMap<usize, usize>],
     replaced: &[usize],
+    skinned: &TorsoMesh,
     placed: &bind::Placement,
     node_of: &[usize],
     turn: DAffine3,
     src: &str,
 ) -> Result<usize> {
-    let canon = |p: DVec3| turn.transform_point3(p);
+    let n = placed.skeleton.joint_count;
     let mut changed = 0;
     let mut split = Vec::new();
     let mut done_acc = HashSet::new();
+    let mut base = 0;
     for p in prims {
+        let first = base;
+        base += p.world.len();
         if !done_acc.insert(p.sets[0]) {
             continue;
         }
@@ -685,7 +768,12 @@ fn split_weights(
                 continue;
             }
             changed += 1;
-            placed.split(canon(p.world[v]), &mut split);
+            let (js, ws) = (skinned.joints[first + v], skinned.weights[first + v]);
+            split.clear();
+            split.extend((0..4).filter(|&k| js[k] as usize <= n && ws[k] > 0.0).map(|k| (js[k] as usize, f64::from(ws[k]))));
+            if split.is_empty() {
+                placed.split(turn.transform_point3(p.world[v]), &mut split);
+            }
             split.sort_by(|a, b| b.1.total_cmp(&a.1));
             if free.len() < split.len() && new_sets.len() < 2 {
                 new_sets.push(vec![([0; 4], [0.0; 4]); nv]);
@@ -1016,50 +1104,15 @@ fn retarget_animations(out: &mut GltfFile, replaced: &[usize], moved: &HashMap<u
 /// existing animations with zeros for them.
 fn add_morphs(out: &mut GltfFile, prims: &[Prim], morphs: &[crate::corrective::Morph], unturn: DAffine3) {
     let names: Vec<String> = morphs.iter().map(|m| m.name.clone()).collect();
-    // Per primitive, the range of merged-mesh vertices it holds.
-    let mut base = 0;
-    let mut ranges = Vec::new();
-    for p in prims {
-        ranges.push(base..base + p.world.len());
-        base += p.world.len();
-    }
     let mut meshes_done: BTreeMap<usize, usize> = BTreeMap::new();
-    for (pi, p) in prims.iter().enumerate() {
+    let mut base = 0;
+    for p in prims {
         let prim = &out.json["meshes"][p.mesh]["primitives"][p.prim];
         let old = prim["targets"].as_array().map_or(0, Vec::len);
         meshes_done.insert(p.mesh, old);
-        let to_local = p.to_world.inverse();
-        let r = ranges[pi].clone();
-        let mut targets = Vec::new();
-        for m in morphs {
-            let mut idx = Vec::new();
-            let mut vals = Vec::new();
-            let (mut lo, mut hi) = ([0f32; 3], [0f32; 3]);
-            for (k, &vi) in m.indices.iter().enumerate() {
-                let vi = vi as usize;
-                if !r.contains(&vi) {
-                    continue;
-                }
-                let d = to_local * unturn.transform_vector3(m.offsets[k].as_dvec3());
-                let d = d.as_vec3();
-                idx.push((vi - r.start) as u32);
-                vals.extend(d.to_array());
-                for q in 0..3 {
-                    lo[q] = lo[q].min(d[q]);
-                    hi[q] = hi[q].max(d[q]);
-                }
-            }
-            let count = p.world.len();
-            let mut acc = json!({"componentType": FLOAT, "count": count, "type": "VEC3", "min": lo, "max": hi});
-            if !idx.is_empty() {
-                let iv = push_view(&mut out.json, &mut out.bin, &idx.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>(), None);
-                let vv = push_view(&mut out.json, &mut out.bin, &f32_bytes(&vals), None);
-                acc["sparse"] = json!({"count": idx.len(), "indices": {"bufferView": iv, "componentType": 5125}, "values": {"bufferView": vv}});
-            }
-            let accs = out.json["accessors"].as_array_mut().unwrap();
-            accs.push(acc);
-            targets.push(json!({"POSITION": accs.len() - 1}));
-        }
+        // The range of merged-mesh vertices this primitive holds.
+        let targets = sparse_targets(out, p, base..base + p.world.len(), morphs, unturn);
+        base += p.world.len();
         let prim = &mut out.json["meshes"][p.mesh]["primitives"][p.prim];
         let mut all = prim["targets"].as_array().cloned().unwrap_or_default();
         all.extend(targets);
@@ -1067,62 +1120,112 @@ fn add_morphs(out: &mut GltfFile, prims: &[Prim], morphs: &[crate::corrective::M
     }
     let added = morphs.len();
     for (&mi, &old) in &meshes_done {
-        let mesh = &mut out.json["meshes"][mi];
-        let mut tn: Vec<Value> = mesh["extras"]["targetNames"].as_array().cloned().unwrap_or_else(|| (0..old).map(|k| json!(format!("target_{k}"))).collect());
-        tn.truncate(old);
-        tn.extend(names.iter().take(added).map(|n| json!(n)));
-        if !mesh["extras"].is_object() {
-            mesh["extras"] = json!({});
-        }
-        mesh["extras"]["targetNames"] = json!(tn);
-        let mut w: Vec<Value> = mesh["weights"].as_array().cloned().unwrap_or_else(|| vec![json!(0.0); old]);
-        w.resize(old + added, json!(0.0));
-        mesh["weights"] = json!(w);
-        // Primitives of this mesh that have no skin were not given the targets: give them zeros.
-        let prim_count = mesh["primitives"].as_array().map_or(0, Vec::len);
-        for pi in 0..prim_count {
-            let has = out.json["meshes"][mi]["primitives"][pi]["targets"].as_array().map_or(0, Vec::len);
-            if has < old + added {
-                let pos = out.json["meshes"][mi]["primitives"][pi]["attributes"]["POSITION"].as_u64().unwrap_or(0) as usize;
-                let count = out.json["accessors"][pos]["count"].as_u64().unwrap_or(0);
-                let mut all = out.json["meshes"][mi]["primitives"][pi]["targets"].as_array().cloned().unwrap_or_default();
-                for _ in has..old + added {
-                    let accs = out.json["accessors"].as_array_mut().unwrap();
-                    accs.push(json!({"componentType": FLOAT, "count": count, "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [0.0, 0.0, 0.0]}));
-                    all.push(json!({"POSITION": accs.len() - 1}));
-                }
-                out.json["meshes"][mi]["primitives"][pi]["targets"] = json!(all);
+        name_targets(out, mi, old, &names[..added]);
+        pad_unskinned_prims(out, mi, old + added);
+        pad_weight_channels(out, mi, old, added);
+    }
+}
+
+/// One sparse POSITION target per morph for primitive `p` (merged-mesh vertices `r`), in its bind
+/// space (the world offsets turned back by `unturn`); a morph with no vertex there is all zeros.
+fn sparse_targets(out: &mut GltfFile, p: &Prim, r: std::ops::Range<usize>, morphs: &[crate::corrective::Morph], unturn: DAffine3) -> Vec<Value> {
+    let to_local = p.to_world.inverse();
+    let mut targets = Vec::new();
+    for m in morphs {
+        let mut idx = Vec::new();
+        let mut vals = Vec::new();
+        let (mut lo, mut hi) = ([0f32; 3], [0f32; 3]);
+        for (k, &vi) in m.indices.iter().enumerate() {
+            let vi = vi as usize;
+            if !r.contains(&vi) {
+                continue;
+            }
+            let d = to_local * unturn.transform_vector3(m.offsets[k].as_dvec3());
+            let d = d.as_vec3();
+            idx.push((vi - r.start) as u32);
+            vals.extend(d.to_array());
+            for q in 0..3 {
+                lo[q] = lo[q].min(d[q]);
+                hi[q] = hi[q].max(d[q]);
             }
         }
-        // Existing `weights` channels of nodes showing this mesh get zeros for the new targets.
-        let nodes: Vec<usize> =
-            out.json["nodes"].as_array().map(|a| (0..a.len()).filter(|&i| a[i]["mesh"].as_u64() == Some(mi as u64)).collect()).unwrap_or_default();
-        let anims = out.json["animations"].as_array().map_or(0, Vec::len);
-        for ai in 0..anims {
-            let chans = out.json["animations"][ai]["channels"].as_array().cloned().unwrap_or_default();
-            for ch in chans {
-                if ch["target"]["path"] != "weights" || !ch["target"]["node"].as_u64().is_some_and(|x| nodes.contains(&(x as usize))) {
-                    continue;
-                }
-                let si = ch["sampler"].as_u64().unwrap_or(0) as usize;
-                let acc = out.json["animations"][ai]["samplers"][si]["output"].as_u64().unwrap_or(0) as usize;
-                let vals = read_floats(out, acc, 1);
-                if old == 0 {
-                    continue;
-                }
-                let keys = vals.len() / old;
-                let interp_cubic = out.json["animations"][ai]["samplers"][si]["interpolation"] == "CUBICSPLINE";
-                let per = if interp_cubic { 3 } else { 1 };
-                let mut new = Vec::with_capacity(keys * (old + added));
-                for k in 0..keys {
-                    new.extend_from_slice(&vals[k * old..(k + 1) * old]);
-                    new.extend(std::iter::repeat_n(0.0f32, added));
-                }
-                let _ = per;
-                let v = push_view(&mut out.json, &mut out.bin, &f32_bytes(&new), None);
-                let a2 = push_accessor(&mut out.json, v, FLOAT as u32, new.len(), "SCALAR", None);
-                out.json["animations"][ai]["samplers"][si]["output"] = json!(a2);
+        let count = p.world.len();
+        let mut acc = json!({"componentType": FLOAT, "count": count, "type": "VEC3", "min": lo, "max": hi});
+        if !idx.is_empty() {
+            let iv = push_view(&mut out.json, &mut out.bin, &idx.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>(), None);
+            let vv = push_view(&mut out.json, &mut out.bin, &f32_bytes(&vals), None);
+            acc["sparse"] = json!({"count": idx.len(), "indices": {"bufferView": iv, "componentType": 5125}, "values": {"bufferView": vv}});
+        }
+        let accs = out.json["accessors"].as_array_mut().unwrap();
+        accs.push(acc);
+        targets.push(json!({"POSITION": accs.len() - 1}));
+    }
+    targets
+}
+
+/// Mesh `mi`'s `extras.targetNames` (its `old` targets keep their names or get `target_<k>`) with
+/// `names` appended, and its default `weights` padded with zeros.
+fn name_targets(out: &mut GltfFile, mi: usize, old: usize, names: &[String]) {
+    let mesh = &mut out.json["meshes"][mi];
+    let mut tn: Vec<Value> = mesh["extras"]["targetNames"].as_array().cloned().unwrap_or_else(|| (0..old).map(|k| json!(format!("target_{k}"))).collect());
+    tn.truncate(old);
+    tn.extend(names.iter().map(|n| json!(n)));
+    if !mesh["extras"].is_object() {
+        mesh["extras"] = json!({});
+    }
+    mesh["extras"]["targetNames"] = json!(tn);
+    let mut w: Vec<Value> = mesh["weights"].as_array().cloned().unwrap_or_else(|| vec![json!(0.0); old]);
+    w.resize(old + names.len(), json!(0.0));
+    mesh["weights"] = json!(w);
+}
+
+/// Primitives of mesh `mi` that have no skin were not given the targets: they get zero targets up to
+/// `total`.
+fn pad_unskinned_prims(out: &mut GltfFile, mi: usize, total: usize) {
+    let prim_count = out.json["meshes"][mi]["primitives"].as_array().map_or(0, Vec::len);
+    for pi in 0..prim_count {
+        let has = out.json["meshes"][mi]["primitives"][pi]["targets"].as_array().map_or(0, Vec::len);
+        if has < total {
+            let pos = out.json["meshes"][mi]["primitives"][pi]["attributes"]["POSITION"].as_u64().unwrap_or(0) as usize;
+            let count = out.json["accessors"][pos]["count"].as_u64().unwrap_or(0);
+            let mut all = out.json["meshes"][mi]["primitives"][pi]["targets"].as_array().cloned().unwrap_or_default();
+            for _ in has..total {
+                let accs = out.json["accessors"].as_array_mut().unwrap();
+                accs.push(json!({"componentType": FLOAT, "count": count, "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [0.0, 0.0, 0.0]}));
+                all.push(json!({"POSITION": accs.len() - 1}));
             }
+            out.json["meshes"][mi]["primitives"][pi]["targets"] = json!(all);
+        }
+    }
+}
+
+/// Existing `weights` channels of nodes showing mesh `mi` (`old` targets per key) get zeros for the
+/// `added` targets.
+fn pad_weight_channels(out: &mut GltfFile, mi: usize, old: usize, added: usize) {
+    let nodes: Vec<usize> =
+        out.json["nodes"].as_array().map(|a| (0..a.len()).filter(|&i| a[i]["mesh"].as_u64() == Some(mi as u64)).collect()).unwrap_or_default();
+    let anims = out.json["animations"].as_array().map_or(0, Vec::len);
+    for ai in 0..anims {
+        let chans = out.json["animations"][ai]["channels"].as_array().cloned().unwrap_or_default();
+        for ch in chans {
+            if ch["target"]["path"] != "weights" || !ch["target"]["node"].as_u64().is_some_and(|x| nodes.contains(&(x as usize))) {
+                continue;
+            }
+            let si = ch["sampler"].as_u64().unwrap_or(0) as usize;
+            let acc = out.json["animations"][ai]["samplers"][si]["output"].as_u64().unwrap_or(0) as usize;
+            let vals = read_floats(out, acc, 1);
+            if old == 0 {
+                continue;
+            }
+            let keys = vals.len() / old;
+            let mut new = Vec::with_capacity(keys * (old + added));
+            for k in 0..keys {
+                new.extend_from_slice(&vals[k * old..(k + 1) * old]);
+                new.extend(std::iter::repeat_n(0.0f32, added));
+            }
+            let v = push_view(&mut out.json, &mut out.bin, &f32_bytes(&new), None);
+            let a2 = push_accessor(&mut out.json, v, FLOAT as u32, new.len(), "SCALAR", None);
+            out.json["animations"][ai]["samplers"][si]["output"] = json!(a2);
         }
     }
 }
@@ -1145,6 +1248,19 @@ pub struct BoundCharacter {
 /// Reads the chain and the mesh of a character bound with [`bind_file`]. Errors name the first chain
 /// node missing or out of place and say to bind the character first.
 pub fn read_bound(doc: &GltfFile, rig: &Rig) -> Result<BoundCharacter> {
+    let src = doc.source.as_str();
+    let (skeleton, chain) = bound_chain(doc, rig)?;
+    let prims = read_prims(doc, &doc.tree.world_rest())?;
+    let (mesh, chain_share) = chain_mesh(doc, &prims, &chain);
+    if mesh.positions.is_empty() {
+        return Err(bad(src, "meshes", "has no skinned primitive; bind the character with spinerig bind"));
+    }
+    Ok(BoundCharacter { skeleton, mesh, chain_share })
+}
+
+/// The vertebral chain of a bound file as a [`Skeleton`] (root at the sacrum's world rest transform,
+/// offsets from the nodes) and its nodes, sacrum first. Errors name the first node out of place.
+fn bound_chain(doc: &GltfFile, rig: &Rig) -> Result<(Skeleton, Vec<usize>)> {
     let src = doc.source.as_str();
     let (sacrum, joints) = doc.vertebral_nodes(rig)?;
     let n = rig.joints.len();
@@ -1173,6 +1289,13 @@ pub fn read_bound(doc: &GltfFile, rig: &Rig) -> Result<BoundCharacter> {
     if let Some(h) = tree.children(chain[n]).into_iter().find(|&c| tree.names[c] == "head") {
         skel.offsets[n + 1] = tree.rest[h].translation;
     }
+    Ok((skel, chain))
+}
+
+/// Every skinned primitive merged (world, rest), each weight moved to the chain node (index into
+/// `chain`) its bone hangs from, the four largest kept; and per vertex the share on the chain's own nodes.
+fn chain_mesh(doc: &GltfFile, prims: &[Prim], chain: &[usize]) -> (TorsoMesh, Vec<f64>) {
+    let tree = &doc.tree;
     let node_of_chain: HashMap<usize, usize> = chain.iter().enumerate().map(|(k, &node)| (node, k)).collect();
     let anchor = |mut i: usize| -> usize {
         for _ in 0..tree.names.len() {
@@ -1186,14 +1309,10 @@ pub fn read_bound(doc: &GltfFile, rig: &Rig) -> Result<BoundCharacter> {
         }
         0
     };
-    let prims = read_prims(doc, &world)?;
-    let skins: Vec<Vec<usize>> = doc.json["skins"]
-        .as_array()
-        .map(|s| s.iter().map(|x| x["joints"].as_array().map(|j| j.iter().map(|v| v.as_u64().unwrap_or(0) as usize).collect()).unwrap_or_default()).collect())
-        .unwrap_or_default();
+    let skins = skin_joints(doc);
     let mut mesh = TorsoMesh { positions: vec![], normals: vec![], uvs: vec![], indices: vec![], joints: vec![], weights: vec![] };
     let mut chain_share = Vec::new();
-    for p in &prims {
+    for p in prims {
         let base = mesh.positions.len() as u32;
         mesh.indices.extend(p.indices.iter().map(|i| i + base));
         for v in 0..p.world.len() {
@@ -1218,26 +1337,37 @@ pub fn read_bound(doc: &GltfFile, rig: &Rig) -> Result<BoundCharacter> {
                     }
                 }
             }
-            inf.sort_by(|a, b| b.1.total_cmp(&a.1));
-            inf.truncate(4);
-            let total: f32 = inf.iter().map(|x| x.1).sum::<f32>().max(1e-12);
-            let (mut j, mut w) = ([0u16; 4], [0f32; 4]);
-            for (k, &(c, x)) in inf.iter().enumerate() {
-                j[k] = c as u16;
-                w[k] = x / total;
-            }
-            if inf.is_empty() {
-                w[0] = 1.0;
-            }
+            let (j, w) = top_four(&mut inf);
             mesh.joints.push(j);
             mesh.weights.push(w);
             chain_share.push(if all > 0.0 { on_chain / all } else { 0.0 });
         }
     }
-    if mesh.positions.is_empty() {
-        return Err(bad(src, "meshes", "has no skinned primitive; bind the character with spinerig bind"));
+    (mesh, chain_share)
+}
+
+/// The four largest influences renormalized (all on node 0 when there are none).
+fn top_four(inf: &mut Vec<(usize, f32)>) -> ([u16; 4], [f32; 4]) {
+    inf.sort_by(|a, b| b.1.total_cmp(&a.1));
+    inf.truncate(4);
+    let total: f32 = inf.iter().map(|x| x.1).sum::<f32>().max(1e-12);
+    let (mut j, mut w) = ([0u16; 4], [0f32; 4]);
+    for (k, &(c, x)) in inf.iter().enumerate() {
+        j[k] = c as u16;
+        w[k] = x / total;
     }
-    Ok(BoundCharacter { skeleton: skel, mesh, chain_share })
+    if inf.is_empty() {
+        w[0] = 1.0;
+    }
+    (j, w)
+}
+
+/// Each skin's joint nodes, as the file lists them.
+fn skin_joints(doc: &GltfFile) -> Vec<Vec<usize>> {
+    doc.json["skins"]
+        .as_array()
+        .map(|s| s.iter().map(|x| x["joints"].as_array().map(|j| j.iter().map(|v| v.as_u64().unwrap_or(0) as usize).collect()).unwrap_or_default()).collect())
+        .unwrap_or_default()
 }
 
 /// Whether the file's meshes carry the corrective morphs of `rig` (`flex_<J>` in `extras.targetNames`).
@@ -1296,10 +1426,15 @@ fn correctives_for(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh, share: &[f64]) 
     morphs
 }
 
-/// Drops the zero offsets of a sparse morph; one that swells nowhere keeps a single zero offset (the
-/// layout of two shapes per joint stays, as `corrective::build` keeps it for a shape with no support).
+/// Offsets smaller than this in every coordinate are dropped from a character's morphs, metres: the
+/// `.usda` writes a micrometre as its last digit, so a smaller offset would be a zero there.
+const MIN_OFFSET: f32 = 1e-6;
+
+/// Drops the offsets of a sparse morph below [`MIN_OFFSET`]; one that swells nowhere keeps a single zero
+/// offset (the layout of two shapes per joint stays, as `corrective::build` keeps it for a shape with
+/// no support).
 fn compact(m: &mut crate::corrective::Morph) {
-    let keep: Vec<usize> = (0..m.indices.len()).filter(|&k| m.offsets[k] != Vec3::ZERO).collect();
+    let keep: Vec<usize> = (0..m.indices.len()).filter(|&k| m.offsets[k].abs().max_element() >= MIN_OFFSET).collect();
     if keep.is_empty() {
         m.indices = vec![m.indices.first().copied().unwrap_or(0)];
         m.offsets = vec![Vec3::ZERO];

@@ -375,23 +375,24 @@ fn quality_over_clips(bound: &Path, clips: &[&'static str], correctives: bool, g
 }
 
 #[test]
-fn a_makehuman_figure_given_by_path_binds_and_keeps_its_volume_over_the_clips() {
+fn a_makehuman_figure_given_by_path_binds_and_plays_the_clips_without_new_folds_keeping_its_volume() {
     let dir = tempfile::tempdir().unwrap();
     let (file, bound) = (dir.path().join("makehuman.glb"), dir.path().join("bound.glb"));
     figure_character(&file);
     let text = run_ok(&["bind", file.to_str().unwrap(), "-o", bound.to_str().unwrap()]);
     assert!(text.contains("replaced pelvis, spine_01, spine_02, spine_03"), "{text}");
-    // Folds and intersections are printed, not checked, here: the fitted figure's armpits fold where
-    // the clavicles hang off the chain (the built-in figure's own shoulders); the test characters
-    // below are checked for them.
-    for (c, _, _, volume, torso) in quality_over_clips(&bound, &spinerig::clip::BUILTIN_CLIPS, true, 1.0) {
+    // The skin beside the clavicles rides their vertebra, as on the built-in figure (without it the
+    // armpits folded: 2 new folds and 14 intersecting pairs in the roll, 8 and 26 in the circle).
+    for (c, folds, intersections, volume, torso) in quality_over_clips(&bound, &spinerig::clip::BUILTIN_CLIPS, true, 1.0) {
+        assert_eq!(folds, 0, "{c}: {folds} new folds");
+        assert_eq!(intersections, 0, "{c}: {intersections} new self-intersecting triangle pairs");
         assert!(volume.abs() <= 0.02, "{c}: whole volume {:+.2} %", 100.0 * volume);
         assert!(torso.abs() <= 0.02, "{c}: torso volume {:+.2} %", 100.0 * torso);
     }
 }
 
 /// The MakeHuman test characters that `scripts/make_characters.py` exports with Blender (their own
-/// `mixamo` and `game_engine` rigs), bound and played over the built-in clips: no new folds, no new
+/// `mixamo` and `game_engine` rigs, and the mixamo one as a VRM 1.0 model), bound and played over the built-in clips: no new folds, no new
 /// self-intersections, the whole mesh's and the torso's volume within ±2 %; without correctives, or
 /// with them overdriven, the roll shows the defects (so the checks can fail). Needs the characters: `scripts/test.sh` runs it
 /// with `SPINERIG_CHARACTERS=DIR` after making them (`cargo test --release -- --ignored test_characters`).
@@ -400,8 +401,8 @@ fn a_makehuman_figure_given_by_path_binds_and_keeps_its_volume_over_the_clips() 
 fn test_characters_bound_keep_volume_without_new_folds_or_intersections() {
     let chars = std::path::PathBuf::from(std::env::var("SPINERIG_CHARACTERS").expect("SPINERIG_CHARACTERS names the folder of scripts/make_characters.py"));
     let dir = tempfile::tempdir().unwrap();
-    for name in ["makehuman_mixamo", "makehuman_game_engine"] {
-        let file = chars.join(format!("{name}.glb"));
+    for (name, ext) in [("makehuman_mixamo", "glb"), ("makehuman_game_engine", "glb"), ("makehuman_vrm", "vrm")] {
+        let file = chars.join(format!("{name}.{ext}"));
         assert!(file.is_file(), "{} is missing; run scripts/make_characters.py", file.display());
         let (bound, plain) = (dir.path().join(format!("{name}_bound.glb")), dir.path().join(format!("{name}_plain.glb")));
         run_ok(&["bind", file.to_str().unwrap(), "-o", bound.to_str().unwrap(), "--quiet"]);
