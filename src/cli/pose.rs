@@ -81,6 +81,9 @@ pub struct PoseCli {
 pub fn run(c: PoseCli) -> Result<()> {
     // Check every extension before any work, so a typo fails fast and writes nothing.
     for p in &c.output {
+        if c.onto.is_some() && super::bind::is_vrm(p) {
+            continue; // a VRM character written back as .vrm: checked once the character is read
+        }
         let f = Format::of(p)?;
         if c.onto.is_some() && f != Format::Glb && f != Format::Usda {
             anyhow::bail!("{}: a bound character is written as .glb or .usda; name the output FILE.glb or FILE.usda", p.display());
