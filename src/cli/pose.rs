@@ -27,7 +27,8 @@ pub enum BodyArg {
     /// The whole human figure (MakeHuman CC0 fitted to the rig's ANSUR II measurements), with neck,
     /// skull and limb bones at rest.
     Figure,
-    /// A torso only (closed), on the vertebral chain alone.
+    /// The figure's torso only: cut at the neck, shoulders and hips, each cut capped (closed), on the
+    /// vertebral chain alone.
     Torso,
 }
 
@@ -35,7 +36,7 @@ impl From<BodyArg> for BodyKind {
     fn from(b: BodyArg) -> BodyKind {
         match b {
             BodyArg::Figure => BodyKind::Figure,
-            BodyArg::Torso => BodyKind::Torso,
+            BodyArg::Torso => BodyKind::TorsoCut,
         }
     }
 }
