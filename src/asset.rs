@@ -19,7 +19,8 @@ pub enum BodyKind {
     /// the chain ([`crate::bind`]), with neck, skull and limb bones ([`crate::body::BONES`]) at rest.
     #[default]
     Figure,
-    /// A torso only, closed ([`crate::torso`]: superellipse sections), on the vertebral chain alone.
+    /// A parametric torso only, closed ([`crate::torso`]: superellipse sections), on the vertebral chain
+    /// alone: the body of [`Asset::posed`] (`--body torso` is [`BodyKind::TorsoCut`]).
     Torso,
     /// The figure's torso only ([`crate::torso_cut`]): cut at the neck, shoulders and hips, each cut
     /// capped (a closed surface), on the vertebral chain alone.
@@ -40,7 +41,8 @@ pub struct Asset {
     pub pose: Vec<Angles>,
     /// Baked clips (possibly none).
     pub animations: Vec<Animation>,
-    /// Morph targets of the torso (smooth skin only; empty otherwise): the correctives, two per rig
+    /// Morph targets of the torso (smooth skin only, and the cut torso [`BodyKind::TorsoCut`] in
+    /// either skin; empty otherwise): the correctives, two per rig
     /// joint in rig order (see [`crate::corrective`]), then, when the last is named
     /// [`breath::NAME`](crate::breath::NAME), the breathing shape. Their weights follow the pose (and
     /// the animations' breathing weights) via [`Asset::morph_weights`].
@@ -62,15 +64,17 @@ pub struct Body {
 
 impl Body {
     /// The body of `kind` on `rig` skinned in `mode` ([`Asset::body`]), with the corrective and
-    /// breathing morphs of smooth skin.
+    /// breathing morphs of smooth skin (and of the cut torso in either skin).
     pub fn build(rig: &Rig, mode: SkinMode, kind: BodyKind) -> Result<Body> {
         if kind == BodyKind::TorsoCut {
             // The morphs are fitted on the cut mesh still weighted to the figure's limb bones (which
             // deform it exactly as the chain nodes they hang from do, being at rest), so the arms'
-            // stubs are not swollen; then the limb bones go.
+            // stubs are not swollen; then the limb bones go. Its rigid slices carry them too: without
+            // them the torso alone loses 6.4 % of its volume in the roll (the figure's limbs and head
+            // dilute the same loss).
             let (figure, mesh) = Asset::body(rig, mode, BodyKind::Figure)?;
-            let cut = crate::torso_cut::cut(&mesh, &torso_planes(&figure, rig));
-            let morphs = morphs(rig, mode, &figure, &cut);
+            let cut = crate::torso_cut::cut(&mesh, &torso_planes(&figure, rig, &mesh));
+            let morphs = morphs(rig, SkinMode::Smooth, &figure, &cut);
             let (skeleton, torso) = crate::torso_cut::chain_only(&figure, &cut);
             return Ok(Body { skeleton, torso, morphs });
         }
@@ -91,8 +95,8 @@ fn morphs(rig: &Rig, mode: SkinMode, skeleton: &Skeleton, torso: &TorsoMesh) -> 
 }
 
 /// The torso's cutting planes on the bound figure.
-fn torso_planes(figure: &Skeleton, rig: &Rig) -> Vec<crate::torso_cut::Plane> {
-    crate::torso_cut::planes(figure, rig).expect("the figure has shoulder, hip and neck bones")
+fn torso_planes(figure: &Skeleton, rig: &Rig, mesh: &TorsoMesh) -> Vec<crate::torso_cut::Plane> {
+    crate::torso_cut::planes(figure, rig, mesh).expect("the figure has shoulder, hip and neck bones")
 }
 
 /// A pose fits `rig`: one finite angle triple per joint.
@@ -148,7 +152,7 @@ impl Asset {
         Ok(match body {
             BodyKind::TorsoCut => {
                 let (skel, mesh) = Asset::body(rig, mode, BodyKind::Figure)?;
-                crate::torso_cut::chain_only(&skel, &crate::torso_cut::cut(&mesh, &torso_planes(&skel, rig)))
+                crate::torso_cut::chain_only(&skel, &crate::torso_cut::cut(&mesh, &torso_planes(&skel, rig, &mesh)))
             }
             BodyKind::Figure => {
                 let fig = crate::body::Figure::build(rig);

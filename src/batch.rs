@@ -117,7 +117,7 @@ pub struct Manifest {
     /// `on` or `off` (default): posture-dependent limits in every clip move (as `bake --coupled-limits`).
     #[serde(default)]
     pub coupled_limits: Option<String>,
-    /// `figure` (default: the whole body) or `torso`.
+    /// `figure` (default: the whole body) or `torso` (the figure's torso, cut and capped).
     #[serde(default)]
     pub body: Option<String>,
     /// Explicit jobs.
@@ -269,7 +269,7 @@ impl Manifest {
             crate::bend::ExtensionSpec { coupling: switch("coupling", &self.coupling)?, coupled_limits: switch("coupled_limits", &self.coupled_limits)? };
         let body = match self.body.as_deref() {
             None | Some("figure") => BodyKind::Figure,
-            Some("torso") => BodyKind::Torso,
+            Some("torso") => BodyKind::TorsoCut,
             Some(other) => return Err(Error::invalid(file, "body", format!("`{other}` is not `figure` or `torso`"))),
         };
         Ok(Settings { fps, length, skin, extensions, body })

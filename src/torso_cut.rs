@@ -1,11 +1,11 @@
 //! The torso cut from the bound figure: the figure's mesh cut by planes at the shoulders, the hips and
-//! the neck, every cut capped by a flat fan (a closed surface, wound outward), the limbs' weights moved
+//! the neck, every cut capped flat (a closed surface, wound outward), the limbs' weights moved
 //! onto the vertebra they hang from and the limb bones dropped, so the torso rides on the vertebral
 //! chain alone. The planes' placement: docs/design/body.md ("The torso cut").
 
 use std::collections::HashMap;
 
-use glam::{DVec3, Vec3};
+use glam::{DVec2, DVec3, Vec3};
 
 use crate::pose::Skeleton;
 use crate::rig::Rig;
@@ -38,20 +38,35 @@ impl Plane {
 /// How far along the upper arm's axis its cut lies, beyond the shoulder joint, metres.
 const ARM_CUT: f64 = 0.1;
 
-/// The reach of the arm's cut: the arm's section, not the flank.
-const ARM_REACH: f64 = 0.1;
+/// The reach of the arm's cut beyond the farthest upper-arm skin near its plane (the arm's section,
+/// not the flank), metres; at least [`ARM_REACH_MIN`].
+const ARM_MARGIN: f64 = 0.02;
+const ARM_REACH_MIN: f64 = 0.1;
 
-/// The planes of the torso of a bound figure (its skeleton naming the figure's bones, bind pose): per
-/// side one across the upper arm, [`ARM_CUT`] beyond the shoulder joint and square to the arm, one
-/// level with the hip joints, one 1 cm above the neck bone's head. `None` when a bone is missing.
-pub fn planes(skel: &Skeleton, rig: &Rig) -> Option<Vec<Plane>> {
+/// The planes of the torso of a bound figure (its skeleton naming the figure's bones, bind pose, and its
+/// mesh `mesh`): per side one across the upper arm, [`ARM_CUT`] beyond the shoulder joint and square to
+/// the arm, reaching [`ARM_MARGIN`] beyond the farthest skin within 1.5 cm of it that is mostly the upper
+/// arm's (a heavy arm is thicker than a light one), one level with the hip joints, one 1 cm above the neck
+/// bone's head. `None` when a bone is missing.
+pub fn planes(skel: &Skeleton, rig: &Rig, mesh: &TorsoMesh) -> Option<Vec<Plane>> {
     let world = skel.pose_world(&rig.rest_pose());
     let at = |name: &str| skel.find(name).map(|i| world[i].translation);
     let mut out = Vec::new();
     for side in ["l", "r"] {
+        let bone = skel.find(&format!("upperarm_{side}"))? as u16;
         let (s, e) = (at(&format!("upperarm_{side}"))?, at(&format!("lowerarm_{side}"))?);
         let axis = (e - s).normalize();
-        out.push(Plane { origin: s + axis * ARM_CUT, normal: axis, radius: ARM_REACH });
+        let origin = s + axis * ARM_CUT;
+        let reach = mesh
+            .positions
+            .iter()
+            .zip(mesh.joints.iter().zip(&mesh.weights))
+            .filter(|(_, (js, ws))| (0..4).any(|k| js[k] == bone && ws[k] >= 0.5))
+            .map(|(p, _)| p.as_dvec3() - origin)
+            .filter(|d| d.dot(axis).abs() < 0.015)
+            .map(|d| (d - axis * d.dot(axis)).length())
+            .fold(0.0, f64::max);
+        out.push(Plane { origin, normal: axis, radius: (reach + ARM_MARGIN).max(ARM_REACH_MIN) });
     }
     let hips = (at("thigh_l")?.y + at("thigh_r")?.y) / 2.0;
     out.push(Plane { origin: DVec3::new(0.0, hips, 0.0), normal: DVec3::NEG_Y, radius: f64::INFINITY });
@@ -60,7 +75,7 @@ pub fn planes(skel: &Skeleton, rig: &Rig) -> Option<Vec<Plane>> {
 }
 
 /// The mesh's part on the kept side of every plane, its largest connected piece only, each opening
-/// capped by a fan round its centre (flat normals, the cap's UVs a planar projection into the corner
+/// capped in its plane round its centroid ([`triangulate`]; flat normals, the cap's UVs a planar projection into the corner
 /// `[0, 0.05]²` of the texture), weights kept (a cap centre takes its rim's mean, the four largest).
 pub fn cut(mesh: &TorsoMesh, planes: &[Plane]) -> TorsoMesh {
     let mut m = mesh.clone();
@@ -270,7 +285,9 @@ fn cap(m: &mut TorsoMesh, plane: &Plane) {
     }
 }
 
-/// One cap: the rim's points (copied with the plane's normal) fanned round their centroid.
+/// One cap: the rim's points (copied with the plane's normal) and their centroid, triangulated in the
+/// plane ([`triangulate`]: the constrained Delaunay triangulation of the rim with the centroid inside it,
+/// a fan round the centroid where the rim is star-shaped about it, no sliver where it runs nearly radially).
 fn fan(m: &mut TorsoMesh, plane: &Plane, rim: &[(u32, u32)]) {
     let centre = rim.iter().map(|e| m.positions[e.0 as usize].as_dvec3()).sum::<DVec3>() / rim.len() as f64;
     let n = plane.normal.as_vec3();
@@ -283,7 +300,6 @@ fn fan(m: &mut TorsoMesh, plane: &Plane, rim: &[(u32, u32)]) {
         [(0.025 + 0.1 * d.dot(u_axis)).clamp(0.0, 0.05) as f32, (0.025 + 0.1 * d.dot(v_axis)).clamp(0.0, 0.05) as f32]
     };
     let has_uv = !m.uvs.is_empty();
-    let mut copy_of: HashMap<u32, u32> = HashMap::new();
     let mut inf = Vec::new();
     for &(a, _) in rim {
         for k in 0..4 {
@@ -292,34 +308,137 @@ fn fan(m: &mut TorsoMesh, plane: &Plane, rim: &[(u32, u32)]) {
             }
         }
     }
-    let (cj, cw) = top_four(inf);
-    let c = m.positions.len() as u32;
-    m.positions.push(centre.as_vec3());
-    m.normals.push(n);
-    if has_uv {
-        m.uvs.push(uv_of(centre));
+    // The cap runs the rim backwards (the kept surface runs a → b): counter-clockwise seen along the
+    // plane's normal, in the plane's (u, v) axes.
+    let order: Vec<u32> = rim.iter().rev().map(|e| e.0).collect();
+    let flat = |v: u32| {
+        let d = m.positions[v as usize].as_dvec3() - centre;
+        DVec2::new(d.dot(u_axis), d.dot(v_axis))
+    };
+    let mut poly: Vec<DVec2> = order.iter().map(|&v| flat(v)).collect();
+    let mut order = order;
+    let area: f64 = (0..poly.len()).map(|i| poly[i].perp_dot(poly[(i + 1) % poly.len()])).sum();
+    if area < 0.0 {
+        poly.reverse();
+        order.reverse();
     }
-    m.joints.push(cj);
-    m.weights.push(cw);
-    for &(a, b) in rim {
-        let mut copy = |v: u32, m: &mut TorsoMesh| -> u32 {
-            *copy_of.entry(v).or_insert_with(|| {
-                let i = m.positions.len() as u32;
-                let p = m.positions[v as usize];
-                m.positions.push(p);
-                m.normals.push(n);
-                if has_uv {
-                    m.uvs.push(uv_of(p.as_dvec3()));
+    let tris = triangulate(&poly, Some(DVec2::ZERO));
+    let mut copy_of: HashMap<usize, u32> = HashMap::new();
+    let mut vertex = |k: usize, m: &mut TorsoMesh| -> u32 {
+        *copy_of.entry(k).or_insert_with(|| {
+            let i = m.positions.len() as u32;
+            let (p, js, ws) = if k < order.len() {
+                let v = order[k] as usize;
+                (m.positions[v], m.joints[v], m.weights[v])
+            } else {
+                let (cj, cw) = top_four(inf.clone());
+                (centre.as_vec3(), cj, cw)
+            };
+            m.positions.push(p);
+            m.normals.push(n);
+            if has_uv {
+                m.uvs.push(uv_of(p.as_dvec3()));
+            }
+            m.joints.push(js);
+            m.weights.push(ws);
+            i
+        })
+    };
+    for t in tris {
+        let [a, b, c] = t.map(|k| vertex(k, m));
+        m.indices.extend([a, b, c]);
+    }
+}
+
+/// A triangulation of the simple polygon `poly` (2-D, counter-clockwise) with the extra interior point
+/// `extra` (when it lies inside): ear clipping, the point inserted into the triangle that holds it, then
+/// edges flipped until every interior edge is locally Delaunay (the polygon's edges stay). Triangles are
+/// counter-clockwise, over indices into `poly` followed by `extra` (index `poly.len()`).
+fn triangulate(poly: &[DVec2], extra: Option<DVec2>) -> Vec<[usize; 3]> {
+    let n = poly.len();
+    let mut pts = poly.to_vec();
+    let cross = |o: DVec2, a: DVec2, b: DVec2| (a - o).perp_dot(b - o);
+    let mut left: Vec<usize> = (0..n).collect();
+    let mut tris: Vec<[usize; 3]> = Vec::with_capacity(n);
+    while left.len() > 3 {
+        let m = left.len();
+        let mut best: Option<(f64, usize)> = None;
+        for k in 0..m {
+            let (a, b, c) = (left[(k + m - 1) % m], left[k], left[(k + 1) % m]);
+            if cross(pts[a], pts[b], pts[c]) <= 0.0 {
+                continue;
+            }
+            let inside = left.iter().any(|&q| {
+                q != a
+                    && q != b
+                    && q != c
+                    && cross(pts[a], pts[b], pts[q]) >= 0.0
+                    && cross(pts[b], pts[c], pts[q]) >= 0.0
+                    && cross(pts[c], pts[a], pts[q]) >= 0.0
+            });
+            if inside {
+                continue;
+            }
+            let q = min_angle_2d(pts[a], pts[b], pts[c]);
+            if best.is_none_or(|(bq, _)| q > bq) {
+                best = Some((q, k));
+            }
+        }
+        // A polygon always has an ear; with rounding none may pass: clip the first convex-most vertex.
+        let k = best.map_or(0, |b| b.1);
+        tris.push([left[(k + m - 1) % m], left[k], left[(k + 1) % m]]);
+        left.remove(k);
+    }
+    tris.push([left[0], left[1], left[2]]);
+    if let Some(c) = extra
+        && let Some(t) = tris.iter().position(|t| (0..3).all(|e| cross(pts[t[e]], pts[t[(e + 1) % 3]], c) > 0.0))
+    {
+        pts.push(c);
+        let [a, b, d] = tris.swap_remove(t);
+        tris.extend([[a, b, n], [b, d, n], [d, a, n]]);
+    }
+    // Lawson flips: an interior edge a-b of triangles (a, b, c) and (b, a, d) flips to c-d when d lies
+    // inside the circumcircle of (a, b, c) and the quadrilateral is convex.
+    let boundary = |a: usize, b: usize| a < n && b < n && ((a + 1) % n == b || (b + 1) % n == a);
+    for _ in 0..4 * n * n {
+        let mut flipped = false;
+        'search: for i in 0..tris.len() {
+            for e in 0..3 {
+                let (a, b, c) = (tris[i][e], tris[i][(e + 1) % 3], tris[i][(e + 2) % 3]);
+                if boundary(a, b) {
+                    continue;
                 }
-                m.joints.push(m.joints[v as usize]);
-                m.weights.push(m.weights[v as usize]);
-                i
-            })
-        };
-        let (ca, cb) = (copy(a, m), copy(b, m));
-        // The kept surface runs a → b along the rim; the cap runs it back.
-        m.indices.extend([cb, ca, c]);
+                let Some((j, f)) = tris.iter().enumerate().find_map(|(j, t)| (0..3).find(|&f| t[f] == b && t[(f + 1) % 3] == a).map(|f| (j, f))) else {
+                    continue;
+                };
+                let d = tris[j][(f + 2) % 3];
+                let convex = cross(pts[c], pts[a], pts[d]) > 0.0 && cross(pts[d], pts[b], pts[c]) > 0.0;
+                if convex && in_circle(pts[a], pts[b], pts[c], pts[d]) {
+                    tris[i] = [c, a, d];
+                    tris[j] = [d, b, c];
+                    flipped = true;
+                    break 'search;
+                }
+            }
+        }
+        if !flipped {
+            break;
+        }
     }
+    tris
+}
+
+/// Whether `d` lies strictly inside the circumcircle of the counter-clockwise triangle (a, b, c).
+fn in_circle(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> bool {
+    let (a, b, c) = (a - d, b - d, c - d);
+    let det = (a.length_squared()) * b.perp_dot(c) - (b.length_squared()) * a.perp_dot(c) + (c.length_squared()) * a.perp_dot(b);
+    det > 1e-18
+}
+
+/// The smallest corner angle of a 2-D triangle, radians.
+fn min_angle_2d(a: DVec2, b: DVec2, c: DVec2) -> f64 {
+    let ang = |o: DVec2, p: DVec2, q: DVec2| (p - o).angle_to(q - o).abs();
+    ang(a, b, c).min(ang(b, c, a)).min(ang(c, a, b))
 }
 
 /// The skeleton's vertebral chain alone (`sacrum`, the joints, `head`; placed as in `skel`) and the

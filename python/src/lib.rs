@@ -239,7 +239,7 @@ fn length_of(cycles: Option<u32>, duration: Option<f64>) -> PyResult<Length> {
 fn body_of(body: &str) -> PyResult<BodyKind> {
     match body {
         "figure" => Ok(BodyKind::Figure),
-        "torso" => Ok(BodyKind::Torso),
+        "torso" => Ok(BodyKind::TorsoCut),
         _ => Err(invalid("body", format!("`{body}` is not a body; use \"figure\" or \"torso\""))),
     }
 }

@@ -101,6 +101,9 @@ pub fn run(c: BakeCli) -> Result<()> {
 /// a typo fails fast and writes nothing; returns the inputs (path, how to name it).
 fn check_files(c: &BakeCli) -> Result<Vec<(PathBuf, String)>> {
     for p in &c.output {
+        if c.onto.is_some() && super::bind::is_vrm(p) {
+            continue; // a VRM character written back as .vrm: checked once the character is read
+        }
         let f = Format::of(p)?;
         if c.target.skeleton.is_some() && f != Format::Glb {
             anyhow::bail!("{}: with --skeleton the output is the character file with the clips added, written as .glb; name it FILE.glb", p.display());

@@ -34,12 +34,31 @@ pub struct BindCli {
     /// Add corrective morph targets (flex_<J> / ext_<J>) fitted to the character's mesh.
     #[arg(long, value_enum, value_name = "yes|no", default_value = "yes")]
     correctives: YesNo,
-    /// Output file (.glb); may be given more than once.
+    /// Output file (.glb, or .vrm when the character is a VRM); may be given more than once.
     #[arg(short = 'o', long = "output", value_name = "OUT.glb", required = true)]
     output: Vec<PathBuf>,
     /// No summary.
     #[arg(long)]
     quiet: bool,
+}
+
+/// Whether `p` names a VRM file (`.vrm`, any case): a bound VRM character may be written so.
+pub fn is_vrm(p: &std::path::Path) -> bool {
+    p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("vrm"))
+}
+
+/// How a bound character is written to `p`: binary glTF for `.glb`, and for `.vrm` when `doc` carries
+/// a VRM humanoid map (`VRMC_vrm` or `VRM`: a VRM file is a binary glTF with it); otherwise what the
+/// extension says (`.usda`), or the error naming the file.
+fn character_format(p: &std::path::Path, doc: &GltfFile) -> Result<spinerig::export::Format> {
+    if is_vrm(p) {
+        let ext = &doc.json["extensions"];
+        if ext.get("VRMC_vrm").is_some() || ext.get("VRM").is_some() {
+            return Ok(spinerig::export::Format::Glb);
+        }
+        anyhow::bail!("{}: the character has no VRM humanoid map, so it cannot be written as .vrm; name the output FILE.glb", p.display());
+    }
+    Ok(spinerig::export::Format::of(p)?)
 }
 
 /// Writes a bound character (`doc`, with its clips or pose already added) to every output: `.glb` as
@@ -51,7 +70,7 @@ pub fn write_character(doc: &GltfFile, outputs: &[PathBuf], asset: impl FnOnce()
     let mut asset = Some(asset);
     let mut staged = Vec::new();
     for p in outputs {
-        match spinerig::export::Format::of(p)? {
+        match character_format(p, doc)? {
             spinerig::export::Format::Glb => staged.push(spinerig::io::stage(p, |w| w.write_all(&bytes).map_err(spinerig::io::write_error(p)))?),
             spinerig::export::Format::Usda => {
                 if usd.is_none() {
@@ -59,7 +78,7 @@ pub fn write_character(doc: &GltfFile, outputs: &[PathBuf], asset: impl FnOnce()
                 }
                 staged.extend(spinerig::export::stage_file(p, usd.as_ref().expect("just built"))?);
             }
-            _ => anyhow::bail!("{}: a bound character is written as .glb or .usda; name the output FILE.glb or FILE.usda", p.display()),
+            _ => anyhow::bail!("{}: a bound character is written as .glb or .usda; name the output FILE.glb (FILE.vrm for a VRM) or FILE.usda", p.display()),
         }
     }
     spinerig::io::commit(staged)?;
@@ -72,17 +91,17 @@ pub fn write_character(doc: &GltfFile, outputs: &[PathBuf], asset: impl FnOnce()
 }
 
 pub fn run(c: BindCli) -> Result<()> {
-    for p in &c.output {
-        if spinerig::export::Format::of(p)? != spinerig::export::Format::Glb {
-            anyhow::bail!("{}: a bound character is written as .glb; name the output OUT.glb", p.display());
-        }
-    }
     let mut inputs: Vec<_> = c.rig.input().into_iter().collect();
     inputs.push((c.character.clone(), format!("the character {}", c.character.display())));
     spinerig::export::check_outputs(&c.output, &inputs)?;
     let rig = c.rig.load()?;
     let doc = GltfFile::read(&c.character)?;
     let opts = FileBindOptions { spine: c.spine.clone(), correctives: c.correctives == YesNo::Yes };
+    for p in &c.output {
+        if character_format(p, &doc)? != spinerig::export::Format::Glb {
+            anyhow::bail!("{}: a bound character is written as .glb (or .vrm for a VRM); name the output OUT.glb", p.display());
+        }
+    }
     let (out, report) = bind_gltf::bind_file(&doc, &rig, &opts).map_err(flag_hint)?;
     let bytes = out.to_glb();
     let staged =

@@ -27,7 +27,8 @@ pub enum BodyArg {
     /// The whole human figure (MakeHuman CC0 fitted to the rig's ANSUR II measurements), with neck,
     /// skull and limb bones at rest.
     Figure,
-    /// A torso only (closed), on the vertebral chain alone.
+    /// The figure's torso only: cut at the neck, shoulders and hips, each cut capped (closed), on the
+    /// vertebral chain alone.
     Torso,
 }
 
@@ -35,7 +36,7 @@ impl From<BodyArg> for BodyKind {
     fn from(b: BodyArg) -> BodyKind {
         match b {
             BodyArg::Figure => BodyKind::Figure,
-            BodyArg::Torso => BodyKind::Torso,
+            BodyArg::Torso => BodyKind::TorsoCut,
         }
     }
 }
@@ -81,6 +82,9 @@ pub struct PoseCli {
 pub fn run(c: PoseCli) -> Result<()> {
     // Check every extension before any work, so a typo fails fast and writes nothing.
     for p in &c.output {
+        if c.onto.is_some() && super::bind::is_vrm(p) {
+            continue; // a VRM character written back as .vrm: checked once the character is read
+        }
         let f = Format::of(p)?;
         if c.onto.is_some() && f != Format::Glb && f != Format::Usda {
             anyhow::bail!("{}: a bound character is written as .glb or .usda; name the output FILE.glb or FILE.usda", p.display());

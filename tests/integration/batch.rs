@@ -131,15 +131,19 @@ fn weights_cross_statures_and_widen_the_body() {
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(err.contains("entries[2]") && err.contains("250 kg"), "{err}");
     assert_eq!(listing(&out), vec!["heavy.glb".to_string(), "light.glb".to_string()]);
-    let width = |n: &str| {
+    // The torso (cut at the neck, the shoulders and the hip joints, which MakeHuman's weight shapes move
+    // by a few centimetres) is wider and deeper when heavier, its height about the same; its arms' cuts
+    // sever even the heavy arm (no arm left hanging: the width stays within the shoulders').
+    let extent = |n: &str| {
         let g = gltf::Gltf::open(out.join(n)).unwrap();
         let b = g.meshes().next().unwrap().primitives().next().unwrap().bounding_box();
-        (b.max[0] - b.min[0], b.max[1] - b.min[1])
+        (b.max[0] - b.min[0], b.max[1] - b.min[1], b.max[2] - b.min[2])
     };
-    let (light_w, light_h) = width("light.glb");
-    let (heavy_w, heavy_h) = width("heavy.glb");
-    assert!(heavy_w > light_w * 1.05, "{light_w} vs {heavy_w}");
-    assert!((heavy_h - light_h).abs() < 0.02 * light_h, "{light_h} vs {heavy_h}");
+    let (light_w, light_h, light_d) = extent("light.glb");
+    let (heavy_w, heavy_h, heavy_d) = extent("heavy.glb");
+    assert!(heavy_w > light_w * 1.05 && heavy_w < 0.8, "{light_w} vs {heavy_w}");
+    assert!(heavy_d > light_d * 1.2, "{light_d} vs {heavy_d}");
+    assert!((heavy_h - light_h).abs() < 0.1 * light_h, "{light_h} vs {heavy_h}");
 }
 
 #[test]

@@ -243,7 +243,18 @@ fn a_vrm_humanoid_map_finds_the_chain_whatever_the_bone_names_and_survives() {
     let vrm = dir.path().join("avatar.vrm.glb");
     std::fs::write(&vrm, with_json(&glb, &json)).unwrap();
     let out = dir.path().join("out.glb");
-    let text = run_ok(&["bind", vrm.to_str().unwrap(), "-o", out.to_str().unwrap(), "--correctives", "no"]);
+    let out_vrm = dir.path().join("out.vrm");
+    let text = run_ok(&["bind", vrm.to_str().unwrap(), "-o", out.to_str().unwrap(), "-o", out_vrm.to_str().unwrap(), "--correctives", "no"]);
+    // A VRM binds back into a .vrm: the same binary glTF, its humanoid map kept.
+    assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(&out_vrm).unwrap());
+    let played = dir.path().join("played.vrm");
+    run_ok(&["bake", "roll", "--onto", out_vrm.to_str().unwrap(), "-o", played.to_str().unwrap(), "--quiet"]);
+    assert!(json_of(&std::fs::read(&played).unwrap())["extensions"]["VRMC_vrm"]["humanoid"].is_object());
+    // A character without the map cannot be called a VRM, and nothing is written.
+    let not_vrm = dir.path().join("not.vrm");
+    let err = run_err(&["bind", first.to_str().unwrap(), "-o", not_vrm.to_str().unwrap()]);
+    assert!(err.contains("not.vrm") && err.contains("no VRM humanoid map") && err.contains("FILE.glb"), "{err}");
+    assert!(!not_vrm.exists());
     assert!(text.contains(&format!("replaced bone{}, bone{}", node("hips"), node("spine"))), "{text}");
     let back = json_of(&std::fs::read(&out).unwrap());
     // The map still names a hierarchy: hips on the sacrum, the spine bones on vertebrae going up.

@@ -240,3 +240,90 @@ fn the_figure_in_slices_mode_builds_and_skins() {
         }
     }
 }
+
+/// The level the torso cut (`--body torso`) reaches per rig and clip (summed over its frames at 30 fps)
+/// or Figure pose: new folds and new intersecting pairs at most these, the volume within ±2 % of bind
+/// where `true`. What is left is mostly the figure's own ([`FIGURE_LEVEL`]: the belly in the roll's deepest
+/// flexion, male-95's chest in breathing, the arm's fold in Figures 4–5), plus a few folds and crossings at the
+/// cuts in the Figure twists; zero is the goal everywhere.
+const CUT_LEVEL: [(&str, &str, usize, usize, bool); 27] = [
+    ("adult-average", "breathing", 0, 0, true),
+    ("adult-average", "roll", 56, 0, true),
+    ("adult-average", "circle", 0, 0, true),
+    ("adult-average", "figure 1", 2, 0, true),
+    ("adult-average", "figure 2", 2, 2, true),
+    ("adult-average", "figure 3", 0, 0, true),
+    ("adult-average", "figure 4", 3, 8, false),
+    ("adult-average", "figure 5", 5, 14, false),
+    ("adult-average", "figure 6", 0, 0, true),
+    ("male-95", "breathing", 0, 285, true),
+    ("male-95", "roll", 314, 598, true),
+    ("male-95", "circle", 0, 202, true),
+    ("male-95", "figure 1", 0, 3, true),
+    ("male-95", "figure 2", 0, 2, true),
+    ("male-95", "figure 3", 0, 1, true),
+    ("male-95", "figure 4", 4, 21, true),
+    ("male-95", "figure 5", 8, 23, true),
+    ("male-95", "figure 6", 0, 3, true),
+    ("female-5", "breathing", 0, 0, true),
+    ("female-5", "roll", 757, 2753, true),
+    ("female-5", "circle", 46, 41, true),
+    ("female-5", "figure 1", 0, 0, true),
+    ("female-5", "figure 2", 1, 0, true),
+    ("female-5", "figure 3", 0, 0, true),
+    ("female-5", "figure 4", 2, 0, false),
+    ("female-5", "figure 5", 16, 13, true),
+    ("female-5", "figure 6", 0, 0, true),
+];
+
+/// The torso cut from the figure (`--body torso`), smooth skin with its correctives and breathing shape,
+/// over the three clips and the Figure 1–6 targets on every built-in rig: new folds and new intersecting
+/// pairs (the breathing shape at the clip's weight) and the volume (the correctives alone: breathing adds
+/// volume on purpose) against [`CUT_LEVEL`].
+#[test]
+fn the_torso_cut_folds_intersections_and_volume_over_the_clips_and_figures() {
+    let mut failures = Vec::new();
+    for name in BUILTIN_RIGS {
+        let rig = Rig::resolve(name).unwrap();
+        let asset = Asset::with_body(rig.clone(), &rig.rest_pose(), SkinMode::Smooth, BodyKind::TorsoCut).unwrap();
+        assert!(asset.has_breath(), "{name}: the cut torso breathes");
+        let base = Baseline::new(&asset.torso.positions, &asset.torso.indices);
+        let bind = asset.skeleton.pose_world(&rig.rest_pose());
+        let mut plain_worst: f64 = 0.0;
+        // (group, folds, intersections, worst volume change)
+        let mut groups: Vec<(String, usize, usize, f64)> = Vec::new();
+        for c in BUILTIN_CLIPS {
+            let anim = clip::bake(&rig, &Clip::builtin(c).unwrap(), 30, Length::Cycles(1), &mut |_, _| {}).unwrap();
+            let mut g = (c.to_string(), 0, 0, 0.0f64);
+            for k in 0..anim.frames() {
+                let pose: Vec<Angles> = anim.frame(k).iter().map(|q| rotation_angles(q.as_dquat())).collect();
+                let world = asset.skeleton.pose_world(&pose);
+                let mut m = asset.torso.clone();
+                m.positions = corrective::apply(&asset.torso.positions, &asset.morphs, &asset.animation_morph_weights(&anim, k));
+                let q = base.check(&torso::skin(&m, &bind, &world));
+                let (corrected, plain) = posed(&asset, &pose);
+                let dv = base.check(&corrected).volume_change;
+                g = (g.0, g.1 + q.folds, g.2 + q.intersections, if dv.abs() > g.3.abs() { dv } else { g.3 });
+                plain_worst = plain_worst.max(base.check(&plain).volume_change.abs());
+            }
+            groups.push(g);
+        }
+        for (i, t) in FIGURE_TARGETS.iter().enumerate() {
+            let pose = bend(&rig, &rig.rest_pose(), &BendParams::new(rig.len(), Angles::from_array(*t))).unwrap().joints;
+            let q = base.check(&posed(&asset, &pose).0);
+            groups.push((format!("figure {}", i + 1), q.folds, q.intersections, q.volume_change));
+        }
+        for (group, folds, inter, volume) in &groups {
+            println!("  {name} torso cut {group}: {folds} new folds, {inter} new intersecting pairs, volume worst {:+.2} %", 100.0 * volume);
+            let (max_folds, max_inter, held) = CUT_LEVEL.iter().find(|l| l.0 == name && l.1 == group).map_or((0, 0, true), |l| (l.2, l.3, l.4));
+            if *folds > max_folds || *inter > max_inter || (held && volume.abs() > 0.02) {
+                failures.push(format!(
+                    "{name} {group}: {folds} folds (at most {max_folds}), {inter} intersections (at most {max_inter}), volume {:+.2} %",
+                    100.0 * volume
+                ));
+            }
+        }
+        assert!(plain_worst > 0.02, "{name}: plain skinning changes the cut torso's volume by only {:.2} %, so this test proves nothing", 100.0 * plain_worst);
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}

@@ -438,8 +438,8 @@ fn min_angle(p: [Vec3; 3]) -> f32 {
 
 /// The figure's torso (`BodyKind::TorsoCut`): the figure cut at the neck, shoulders and hips, each cut capped: one closed,
 /// outward-wound 2-manifold of genus 0 once UV-seam twins are welded, no corner sharper than 0.5° (no
-/// degenerate triangle; the caps' fans still make corners down to 0.6° at short rim edges, sharper than
-/// the figure's own 3.4–3.7°), UVs kept, and skinned to the vertebral chain alone.
+/// degenerate triangle; the caps' triangulations keep their corners at 2.9° or more, near the figure's
+/// own 2.3–3.7°), UVs kept, and skinned to the vertebral chain alone.
 #[test]
 fn the_torso_cut_from_the_figure_is_closed_capped_and_on_the_chain_alone() {
     use spinerig::asset::{Asset, BodyKind};
