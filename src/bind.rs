@@ -400,16 +400,13 @@ pub fn world_aligned(head: Vec3) -> DAffine3 {
     DAffine3::from_rotation_translation(DQuat::IDENTITY, head.as_dvec3())
 }
 
-/// Skin within this distance (metres) of the girdle's skin rides the girdle wholly ([`ride_girdles`]).
-const GIRDLE_CONTACT: f64 = 0.015;
-
 /// Moves the chain share of the skin next to each limb girdle onto the girdle's chain node, so the
 /// skin the girdle rests against moves with it: a girdle is a bone hanging from a chain node strictly
 /// between `sacrum` and the top joint (the clavicles); its skin is the vertices with half or more of
 /// their weight on it and on the upper half of its children (the upper arm, from the shoulder to
 /// half way to the elbow; `bind_world` gives the bones' rest positions). A vertex at distance `d` (bind, metres) from
 /// the nearest such vertex moves the fraction `smoothstep(1 − d / radius)` of its chain weights onto
-/// the girdle's node (all of them within [`GIRDLE_CONTACT`]). Smooth skin only (a mesh bound in slices mode is left as it is).
+/// the girdle's node. Smooth skin only (a mesh bound in slices mode is left as it is).
 pub fn ride_girdles(skel: &Skeleton, bind_world: &[DAffine3], mesh: &mut SkinnedMesh, radius: f64) {
     let (girdle, roots) = girdles(skel);
     if roots.is_empty() || radius <= 0.0 {
@@ -424,10 +421,7 @@ pub fn ride_girdles(skel: &Skeleton, bind_world: &[DAffine3], mesh: &mut Skinned
             if chain <= 0.0 {
                 continue;
             }
-            // Skin this close to the girdle's rides it wholly: the armpit's crease, where the rest mesh
-            // lies within a hair of touching itself, crosses at the least difference of motion.
-            let d = grid.nearest(mesh.positions[i]);
-            let a = if d < GIRDLE_CONTACT { 1.0 } else { smoothstep(1.0 - d / radius) };
+            let a = smoothstep(1.0 - grid.nearest(mesh.positions[i]) / radius);
             if a <= 0.0 {
                 continue;
             }

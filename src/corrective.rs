@@ -33,18 +33,12 @@ const SMOOTHING: usize = 8;
 pub const FIGURE_TARGETS: [[f64; 3]; 6] =
     [[-52.0, 58.0, -7.0], [-1.0, -60.0, -6.0], [3.0, -42.0, 23.0], [-10.0, 108.0, -45.0], [18.0, 108.0, -68.0], [-33.0, 39.0, 6.0]];
 
-/// Further targets (flexion, axial, lateral sums, degrees) the fit checks for folds besides the
-/// [`FIGURE_TARGETS`]: a forward bend with a side bend and turn either way, as the circle clip makes
-/// them (where the swelling under the breast folds onto the belly). Deeper forward bends damp too
-/// much round the Figure 5 fold.
-const CHECKED_BENDS: [[f64; 3]; 2] = [[15.0, 10.0, 25.0], [15.0, -10.0, -25.0]];
-
 /// Adjacent triangles turning by more than this in a checked pose (degrees) damp the swelling round
 /// them (a margin below [`crate::meshcheck::FOLD_DEGREES`]).
 const FOLD_MARGIN: f64 = 115.0;
 
 /// Rounds of damping the swelling round folds.
-const DAMPING_ROUNDS: usize = 8;
+const DAMPING_ROUNDS: usize = 4;
 
 /// Builds the corrective morphs of a skinned mesh: two per rig joint, in rig order `[flex_J0, ext_J0,
 /// flex_J1, …]`, matching [`weights`]. The mesh must be bound in the rig's rest pose on `skel`; only its
@@ -56,9 +50,8 @@ const DAMPING_ROUNDS: usize = 8;
 /// for `|x| < R` ([`REACH`] vertebrae, so neighbouring swellings overlap into one smooth field), `c_i`
 /// the area ratio of the vertex's triangles under plain skinning at that limit, capped at 1 (a
 /// compressed surface is not pushed: that is what would crumple it into a fin), and `m_i` a damping
-/// mask, 1 unless the checked poses (the [`FIGURE_TARGETS`] and [`CHECKED_BENDS`]) fold near the
-/// vertex; the scaled shape is then faded next to the arms' skin ([`arm_clearance`]).
-/// The scale `s` cancels the volume change of `J` alone at the limit:
+/// mask, 1 unless the checked poses (every rig joint at its flexion limits, the [`FIGURE_TARGETS`])
+/// fold near the vertex. The scale `s` cancels the volume change of `J` alone at the limit:
 /// `s = −ΔV_pose / ΔV_shape`.
 pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     let nv = mesh.positions.len();
@@ -69,7 +62,6 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     let bind_normals = normals_of(&mesh.positions);
     let checked: Vec<Vec<Angles>> = FIGURE_TARGETS
         .iter()
-        .chain(&CHECKED_BENDS)
         .filter_map(|t| crate::bend::bend(rig, &rig.rest_pose(), &crate::bend::BendParams::new(rig.len(), Angles::from_array(*t))).ok().map(|r| r.joints))
         .collect();
     let posed: Vec<Vec<DAffine3>> = checked.iter().map(|p| skel.pose_world(p)).collect();
@@ -122,7 +114,16 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
         morphs = prepared
             .par_iter()
             .zip(morphs)
-            .map(|(p, old)| if p.support.iter().any(|&i| changed[i as usize]) { fitting.shape(p, &mask) } else { old })
+            .map(|(p, old)| {
+                if p.support.iter().any(|&i| changed[i as usize]) {
+                    if std::env::var("SPR_DEBUG").is_ok() {
+                        eprintln!("refit {}", p.name);
+                    }
+                    fitting.shape(p, &mask)
+                } else {
+                    old
+                }
+            })
             .collect();
     }
     morphs
@@ -141,8 +142,6 @@ struct Fitting<'a> {
     v0: f64,
     sigma: Vec<f64>,
     share: Vec<f64>,
-    /// Per vertex, the factor of its fitted swelling: [`arm_clearance`].
-    clear: Vec<f64>,
     /// The triangles of each vertex, increasing.
     triangles_of: Vec<Vec<u32>>,
 }
@@ -213,7 +212,6 @@ impl<'a> Fitting<'a> {
             v0: torso::volume(&mesh.positions, &mesh.indices),
             sigma: spine_coordinates(skel, mesh),
             share: chain_shares(skel, mesh),
-            clear: arm_clearance(skel, mesh, ARM_CLEARANCE),
             triangles_of,
         }
     }
@@ -315,10 +313,7 @@ impl<'a> Fitting<'a> {
             d_shape += tet_volume(&after) - tet_volume(before);
         }
         let s = if d_shape.abs() > 1e-12 * self.v0.abs().max(1e-9) { (-p.d_bent / d_shape) as f32 } else { 0.0 };
-        // Faded next to the arms after the fit: the scale stays the unfaded shape's (fitted on a shape
-        // mostly faded, a top joint's would balloon what is left of it).
-        let offsets = unit.iter().zip(&p.indices).map(|(u, &i)| *u * (s * self.clear[i as usize] as f32)).collect();
-        Morph { name: p.name.clone(), indices: p.indices.clone(), offsets }
+        Morph { name: p.name.clone(), indices: p.indices.clone(), offsets: unit.iter().map(|u| *u * s).collect() }
     }
 }
 
@@ -334,73 +329,6 @@ fn triangle_area(mut p: impl Iterator<Item = Vec3>) -> f64 {
     let (a, b, c) = (next(), next(), next());
     (b - a).cross(c - a).length()
 }
-
-/// Distance from the arms' skin over which the swellings fade in, metres ([`arm_clearance`]): the
-/// armpit's torso skin lies within a centimetre of the upper arm, and a swelling along its normal
-/// pushes it into the arm.
-pub const ARM_CLEARANCE: f64 = 0.04;
-
-/// Per vertex, `smoothstep((d − c) / (radius − c))` of its bind distance `d` (metres) to the nearest
-/// vertex of an
-/// arm: a vertex with less than half its skin on the chain whose main other bone hangs from a chain
-/// node above `sacrum` (the arms, and the neck and head, which hang from the upper joints; the legs,
-/// on `sacrum`, do not count); `c` = [`ARM_CONTACT`]. 0 there and within `c`, 1 from `radius` away; all 1
-/// on a mesh skinned to the chain alone.
-pub fn arm_clearance(skel: &Skeleton, mesh: &TorsoMesh, radius: f64) -> Vec<f64> {
-    let n = skel.joint_count;
-    let share = chain_shares(skel, mesh);
-    // The chain node each bone hangs from (itself for a chain node).
-    let hangs = |mut k: usize| {
-        while k > n {
-            match skel.parents.get(k).copied().flatten() {
-                Some(p) => k = p,
-                None => return 0,
-            }
-        }
-        k
-    };
-    let arm = |i: usize| {
-        let (js, ws) = (mesh.joints[i], mesh.weights[i]);
-        let main = (0..4).filter(|&k| js[k] as usize > n).max_by(|&a, &b| ws[a].total_cmp(&ws[b]));
-        share[i] < 0.5 && main.is_some_and(|k| hangs(js[k] as usize) >= 1)
-    };
-    if radius <= ARM_CONTACT {
-        return vec![1.0; mesh.positions.len()];
-    }
-    let key = |p: Vec3| [p.x, p.y, p.z].map(|c| (f64::from(c) / radius).floor() as i64);
-    let mut grid: std::collections::HashMap<[i64; 3], Vec<Vec3>> = std::collections::HashMap::new();
-    for (i, p) in mesh.positions.iter().enumerate() {
-        if arm(i) {
-            grid.entry(key(*p)).or_default().push(*p);
-        }
-    }
-    if grid.is_empty() {
-        return vec![1.0; mesh.positions.len()];
-    }
-    mesh.positions
-        .par_iter()
-        .map(|&p| {
-            let c = key(p);
-            let mut d2 = f64::INFINITY;
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    for dz in -1..=1 {
-                        for q in grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]).map_or(&[][..], Vec::as_slice) {
-                            d2 = d2.min(f64::from((*q - p).length_squared()));
-                        }
-                    }
-                }
-            }
-            let u = ((d2.sqrt() - ARM_CONTACT) / (radius - ARM_CONTACT)).clamp(0.0, 1.0);
-            u * u * (3.0 - 2.0 * u)
-        })
-        .collect()
-}
-
-/// Torso skin this close to an arm's (metres) is not swollen at all: the armpit's crease, where the
-/// MakeHuman rest mesh lies within a hair of touching itself, so that micrometres of swelling make
-/// its two sides cross.
-const ARM_CONTACT: f64 = 0.02;
 
 /// Displacement magnitude of the unit shape, metres (small, so the fit stays linear).
 const UNIT: f32 = 0.01;
