@@ -430,6 +430,16 @@ def check_usd_clips(outdir, spinerig):
     check_hand_limits(t, "female-5 from .usda: ")
 
 
+def import_usd_action(usda):
+    """File > Import > USD with default options into a fresh scene: the scene and the frames its armature's
+    action spans."""
+    fresh_scene()
+    bpy.ops.wm.usd_import(filepath=usda)
+    arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    lo, hi = arm.animation_data.action.frame_range
+    return bpy.context.scene, hi - lo
+
+
 def check_default_imports(outdir, spinerig):
     for fps in (30, 24):
         usda = os.path.join(outdir, f"addon_roll_{fps}.usda")
@@ -437,12 +447,8 @@ def check_default_imports(outdir, spinerig):
         spinerig.bake(["roll"], usda, fps=fps)
         spinerig.bake(list(spinerig.BUILTIN_CLIPS), glb, fps=fps)
         # File > Import > USD with default options, the extension enabled (its USD hook sets the fps).
-        fresh_scene()
-        scene = bpy.context.scene
-        bpy.ops.wm.usd_import(filepath=usda)
-        arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
-        lo, hi = arm.animation_data.action.frame_range
-        secs = (hi - lo) / (scene.render.fps / scene.render.fps_base)
+        scene, frames = import_usd_action(usda)
+        secs = frames / (scene.render.fps / scene.render.fps_base)
         check(abs(secs - 10.0) < 1e-6, f"default USD import ({fps} fps file): the roll plays in {secs:.3f} s (scene {scene.render.fps} fps, frames {scene.frame_start}..{scene.frame_end})")
         # File > Import > glTF with default options: every action plays in its clip's seconds.
         fresh_scene()
@@ -479,15 +485,11 @@ def check_plain_usd_fps(outdir, spinerig):
     res = bpy.ops.preferences.addon_disable(module="bl_ext.user_default.spinerig")
     check(res == {"FINISHED"} and not hasattr(bpy.types.Object, "spinerig_bend"), "the extension disables", str(res))
     usda = os.path.join(outdir, "addon_roll_30.usda")
-    fresh_scene()
-    scene = bpy.context.scene
-    bpy.ops.wm.usd_import(filepath=usda)
-    arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
-    lo, hi = arm.animation_data.action.frame_range
-    before = (hi - lo) / (scene.render.fps / scene.render.fps_base)
+    scene, frames = import_usd_action(usda)
+    before = frames / (scene.render.fps / scene.render.fps_base)
     code = readme_snippet("blender-usd-fps")
     exec(compile(code, "README.md (blender-usd-fps)", "exec"), {})
-    secs = (hi - lo) / (scene.render.fps / scene.render.fps_base)
+    secs = frames / (scene.render.fps / scene.render.fps_base)
     check(abs(before - 12.5) < 1e-6 and abs(secs - 10.0) < 1e-6,
           f"plain USD import without the extension: the 30 fps roll plays in {before:.3f} s at 24 fps; after the README's snippet in {secs:.3f} s at {scene.render.fps} fps")
 
