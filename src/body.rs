@@ -308,8 +308,32 @@ struct Section {
 /// `only` (increasing triangle numbers), when given, are the triangles that may cross the plane; the
 /// others must not (see [`Sieve`]).
 fn section(points: &[DVec3], d: &Data, y: f64, arm: Option<&[[f64; 2]]>, only: Option<&[u32]>) -> Option<Section> {
-    // Per edge, the cut point on it (usize::MAX: none yet).
-    let mut edge_cut: Vec<usize> = vec![usize::MAX; d.edge_count];
+    thread_local! {
+        /// Per edge, the cut point on it (usize::MAX: none yet); kept all MAX between calls.
+        static EDGE_CUT: std::cell::RefCell<Vec<usize>> = const { std::cell::RefCell::new(Vec::new()) };
+    }
+    EDGE_CUT.with_borrow_mut(|edge_cut| {
+        edge_cut.resize(d.edge_count, usize::MAX);
+        let mut touched = Vec::new();
+        let s = section_with(points, d, y, arm, only, edge_cut, &mut touched);
+        for e in touched {
+            edge_cut[e as usize] = usize::MAX;
+        }
+        s
+    })
+}
+
+/// [`section`] with its per-edge scratch (all `usize::MAX` on entry); the edges it sets are pushed to
+/// `touched`.
+fn section_with(
+    points: &[DVec3],
+    d: &Data,
+    y: f64,
+    arm: Option<&[[f64; 2]]>,
+    only: Option<&[u32]>,
+    edge_cut: &mut [usize],
+    touched: &mut Vec<u32>,
+) -> Option<Section> {
     let mut cut: Vec<(f64, f64)> = Vec::new();
     let mut is_arm: Vec<bool> = Vec::new();
     let mut parent: Vec<usize> = Vec::new();
@@ -335,6 +359,7 @@ fn section(points: &[DVec3], d: &Data, y: f64, arm: Option<&[[f64; 2]]>, only: O
             if (pa.y > y) != (pb.y > y) && k < 2 {
                 let slot = &mut edge_cut[edges[e] as usize];
                 if *slot == usize::MAX {
+                    touched.push(edges[e]);
                     let s = (y - pa.y) / (pb.y - pa.y);
                     let p = pa + (pb - pa) * s;
                     cut.push((p.x, p.z));
@@ -511,28 +536,33 @@ fn landmarks(d: &Data, p: &[DVec3]) -> Landmarks {
 
 /// Measures points (all points: body vertices, then joint points) with the given landmarks.
 fn measure_points(d: &Data, p: &[DVec3], lm: &Landmarks) -> Measurements {
-    measure_sieved(d, p, lm, None)
+    measure_sieved(d, p, lm, None, None)
 }
 
 /// The triangles that can cross the measuring planes during the lateral fit, which moves no point in
 /// height but the arms' (their rigid swing): per plane height (the landmarks' at the start), every
-/// triangle with an arm point and the others that straddle it.
+/// triangle with an arm point whose corners' height ranges reach it and the others that straddle it.
 struct Sieve {
     heights: Vec<(f64, Vec<u32>)>,
 }
 
 impl Sieve {
-    fn new(d: &Data, p: &[DVec3], moving: &[bool], heights: &[f64]) -> Sieve {
+    /// `reach[i]`: the lowest and highest height point `i` can take in the fit when `moving[i]`.
+    fn new(d: &Data, p: &[DVec3], moving: &[bool], reach: &[[f64; 2]], heights: &[f64]) -> Sieve {
         let heights = heights
             .iter()
             .map(|&y| {
                 let tris = (0..d.point_triangles.len() as u32)
                     .filter(|&n| {
                         let t = d.point_triangles[n as usize];
-                        t.iter().any(|&i| moving[i as usize]) || {
-                            let above = t.map(|i| p[i as usize].y > y);
-                            above[0] != above[1] || above[1] != above[2]
+                        if t.iter().any(|&i| moving[i as usize]) {
+                            let lo = t.iter().map(|&i| if moving[i as usize] { reach[i as usize][0] } else { p[i as usize].y }).fold(f64::INFINITY, f64::min);
+                            let hi =
+                                t.iter().map(|&i| if moving[i as usize] { reach[i as usize][1] } else { p[i as usize].y }).fold(f64::NEG_INFINITY, f64::max);
+                            return lo <= y && y <= hi;
                         }
+                        let above = t.map(|i| p[i as usize].y > y);
+                        above[0] != above[1] || above[1] != above[2]
                     })
                     .collect();
                 (y, tris)
@@ -547,8 +577,10 @@ impl Sieve {
     }
 }
 
-/// [`measure_points`] cutting only the triangles of `sieve` where it has the plane's height.
-fn measure_sieved(d: &Data, p: &[DVec3], lm: &Landmarks, sieve: Option<&Sieve>) -> Measurements {
+/// [`measure_points`] cutting only the triangles of `sieve` where it has the plane's height, and with
+/// `deltoid`, looking for the bideltoid breadth among those body points only (the others must be off
+/// the arms and outside the 15 cm below the shoulder tips).
+fn measure_sieved(d: &Data, p: &[DVec3], lm: &Landmarks, sieve: Option<&Sieve>, deltoid: Option<&[u32]>) -> Measurements {
     let acr = (p[lm.acromion[0]].y + p[lm.acromion[1]].y) / 2.0;
     let sec = |y: f64| {
         section(p, d, y, Some(&lm.arm_share), sieve.and_then(|s| s.at(y))).unwrap_or(Section { min_x: 0.0, max_x: 0.0, min_z: 0.0, max_z: 0.0, perimeter: 0.0 })
@@ -563,7 +595,12 @@ fn measure_sieved(d: &Data, p: &[DVec3], lm: &Landmarks, sieve: Option<&Sieve>) 
         let a = (el - sh).truncate();
         (sh.truncate(), glam::DMat2::from_angle(-a.x.atan2(-a.y)))
     });
-    for (q, share) in p[..d.meta.body_points].iter().zip(&lm.arm_share) {
+    let all = || p[..d.meta.body_points].iter().zip(&lm.arm_share);
+    let points: Box<dyn Iterator<Item = (&DVec3, &[f64; 2])>> = match deltoid {
+        Some(list) => Box::new(list.iter().map(|&i| (&p[i as usize], &lm.arm_share[i as usize]))),
+        None => Box::new(all()),
+    };
+    for (q, share) in points {
         let mut r = q.truncate() * (1.0 - share[0] - share[1]);
         for side in 0..2 {
             let (c, rot) = swings[side];
@@ -706,6 +743,39 @@ struct Lateral<'a> {
     perp: Vec<[DVec3; 2]>,
 }
 
+/// One round's lateral scaling ([`Lateral::scaled`]): the curves and the shoulders' motion, computed
+/// once for all points.
+struct Scaled<'l, 'a> {
+    lateral: &'l Lateral<'a>,
+    fx: Monotone,
+    fz: Monotone,
+    fk: Monotone,
+    thick: f64,
+    /// How far each shoulder point moves.
+    moved: [DVec3; 2],
+}
+
+impl Scaled<'_, '_> {
+    /// A remapped point `q` scaled across at its place.
+    fn lat(&self, q: DVec3, at: &Place) -> DVec3 {
+        let c = at.cz;
+        let f = match at.diagonal {
+            Some(g) => 1.0 + self.fk.at_basis(&at.square) * g,
+            None => 1.0,
+        };
+        DVec3::new(q.x * f * self.fx.at_basis(&at.level), q.y, c + (q.z - c) * f * self.fz.at_basis(&at.level))
+    }
+
+    /// Point `i` of the fitted figure: scaled across, and where it is arm, moved with its shoulder.
+    fn point(&self, i: usize) -> DVec3 {
+        let l = self.lateral;
+        let (q, at, orig, perp, a, u) = (l.v[i], &l.at[i], l.p[i], &l.perp[i], &l.arms[i], &l.upper[i]);
+        let arm = |orig: DVec3, perp: DVec3, side: usize, up: f64| orig + self.moved[side] + perp * ((self.thick - 1.0) * up);
+        let t = a[0] + a[1];
+        self.lat(q, at) * (1.0 - t) + arm(orig, perp[0], 0, u[0]) * a[0] + arm(orig, perp[1], 1, u[1]) * a[1]
+    }
+}
+
 /// A remapped point's place in the lateral fit: its height among the levels and squareness levels,
 /// the section centre's depth there and the squareness direction factor `(2uw / r²)²` (none at the
 /// centre).
@@ -765,32 +835,19 @@ impl<'a> Lateral<'a> {
         }
     }
 
-    /// The points with scales `sx`, `sz` per level, squareness `kappa` per squareness level and the
-    /// upper arms' thickness factor `thick`.
-    fn apply(&self, sx: &[f64], sz: &[f64], kappa: &[f64], thick: f64) -> Vec<DVec3> {
-        let fx = Monotone::new(self.levels.to_vec(), sx.to_vec(), false);
-        let fz = Monotone::new(self.levels.to_vec(), sz.to_vec(), false);
-        let fk = Monotone::new(self.sq_levels.to_vec(), kappa.to_vec(), false);
-        let lat = |q: DVec3, at: &Place| {
-            let c = at.cz;
-            let f = match at.diagonal {
-                Some(g) => 1.0 + fk.at_basis(&at.square) * g,
-                None => 1.0,
-            };
-            DVec3::new(q.x * f * fx.at_basis(&at.level), q.y, c + (q.z - c) * f * fz.at_basis(&at.level))
+    /// The lateral scaling with scales `sx`, `sz` per level, squareness `kappa` per squareness level
+    /// and the upper arms' thickness factor `thick` ([`Scaled::point`] gives the points).
+    fn scaled(&self, sx: &[f64], sz: &[f64], kappa: &[f64], thick: f64) -> Scaled<'_, 'a> {
+        let mut scaled = Scaled {
+            lateral: self,
+            fx: Monotone::new(self.levels.to_vec(), sx.to_vec(), false),
+            fz: Monotone::new(self.levels.to_vec(), sz.to_vec(), false),
+            fk: Monotone::new(self.sq_levels.to_vec(), kappa.to_vec(), false),
+            thick,
+            moved: [DVec3::ZERO; 2],
         };
-        let (p, v, shoulders) = (self.p, &self.v, &self.shoulders);
-        let moved: Vec<DVec3> = shoulders.iter().map(|&s| lat(v[s], &self.at[s]) - p[s]).collect();
-        let arm = |orig: DVec3, perp: DVec3, side: usize, up: f64| orig + moved[side] + perp * ((thick - 1.0) * up);
-        v.iter()
-            .zip(&self.at)
-            .zip(p.iter().zip(&self.perp))
-            .zip(self.arms.iter().zip(&self.upper))
-            .map(|(((q, at), (orig, perp)), (a, u))| {
-                let t = a[0] + a[1];
-                lat(*q, at) * (1.0 - t) + arm(*orig, perp[0], 0, u[0]) * a[0] + arm(*orig, perp[1], 1, u[1]) * a[1]
-            })
-            .collect()
+        scaled.moved = self.shoulders.map(|s| scaled.lat(self.v[s], &self.at[s]) - self.p[s]);
+        scaled
     }
 
     /// 40 rounds of damped multiplicative updates of the scales, squareness and arm thickness towards
@@ -800,12 +857,62 @@ impl<'a> Lateral<'a> {
         let mut sz = vec![1.0; self.levels.len()];
         let mut kappa = vec![0.0; self.sq_levels.len()];
         let mut thick = 1.0;
-        let mut out = self.apply(&sx, &sz, &kappa, thick);
-        // Points off the arms keep their height in every round (`apply` moves them only across).
+        let mut scaled = self.scaled(&sx, &sz, &kappa, thick);
+        let mut out: Vec<DVec3> = (0..self.v.len()).map(|i| scaled.point(i)).collect();
+        // Points off the arms keep their height in every round (`Scaled::point` moves them only across).
         let moving: Vec<bool> = self.arms.iter().map(|a| a[0] + a[1] != 0.0).collect();
-        let sieve = Sieve::new(d, &out, &moving, &[out[lm.chest].y, out[lm.navel].y, out[lm.buttock].y]);
-        for _ in 0..40 {
-            let m = measure_sieved(d, &out, lm, Some(&sieve));
+        // An arm point's height is affine in the arm thickness alone (its shoulder's rise is fixed), so
+        // its range over the thickness's clamp [0.7, 1.8] is that of the ends (1 µm spare for rounding).
+        let (thin, thick_end) = (self.scaled(&sx, &sz, &kappa, 0.7), self.scaled(&sx, &sz, &kappa, 1.8));
+        let reach: Vec<[f64; 2]> = (0..self.v.len())
+            .map(|i| {
+                if !moving[i] {
+                    return [0.0; 2];
+                }
+                let (a, b) = (thin.point(i).y, thick_end.point(i).y);
+                [a.min(b) - 1e-6, a.max(b) + 1e-6]
+            })
+            .collect();
+        let sieve = Sieve::new(d, &out, &moving, &reach, &[out[lm.chest].y, out[lm.navel].y, out[lm.buttock].y]);
+        // Between rounds only what the next measurement reads is recomputed: the landmarks, the
+        // shoulders and elbows, the sieved triangles' points and the body points with arm skin; and,
+        // once the shoulder tips are known, the other body points in the bideltoid band (their height
+        // is fixed, so they are kept sorted by it).
+        let nb = d.meta.body_points;
+        let on_arm = |i: usize| lm.arm_share[i] != [0.0, 0.0];
+        let mut read = vec![false; self.v.len()];
+        for i in [lm.top, lm.cervicale, lm.acromion[0], lm.acromion[1], lm.chest, lm.navel, lm.iliocristale, lm.buttock] {
+            read[i] = true;
+        }
+        for i in lm.shoulders.into_iter().chain(lm.elbows) {
+            read[i] = true;
+        }
+        for (_, tris) in &sieve.heights {
+            for &n in tris {
+                for i in d.point_triangles[n as usize] {
+                    read[i as usize] = true;
+                }
+            }
+        }
+        let arm_points: Vec<u32> = (0..nb).filter(|&i| on_arm(i)).map(|i| i as u32).collect();
+        for &i in &arm_points {
+            read[i as usize] = true;
+        }
+        let read: Vec<usize> = (0..self.v.len()).filter(|&i| read[i]).collect();
+        let mut band: Vec<(f64, u32)> = (0..nb).filter(|&i| !on_arm(i) && !moving[i]).map(|i| (out[i].y, i as u32)).collect();
+        band.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for round in 0..40 {
+            let deltoid = (round > 0).then(|| {
+                let acr = (out[lm.acromion[0]].y + out[lm.acromion[1]].y) / 2.0;
+                let (from, to) = (band.partition_point(|b| b.0 < acr - 0.15), band.partition_point(|b| b.0 <= acr));
+                let mut list = arm_points.clone();
+                for &(_, i) in &band[from..to.max(from)] {
+                    out[i as usize] = scaled.point(i as usize);
+                    list.push(i);
+                }
+                list
+            });
+            let m = measure_sieved(d, &out, lm, Some(&sieve), deltoid.as_deref());
             let ratio = |t: f64, x: f64| {
                 if x > 1e-6 { (t / x).clamp(0.5, 2.0).powf(0.7) } else { 1.0 }
             };
@@ -825,7 +932,14 @@ impl<'a> Lateral<'a> {
             // shoulders: ∂(bideltoid)/∂thick ≈ the breadth the two arms add.
             let added = (m.bideltoid_breadth - m.biacromial_breadth).max(0.02);
             thick = (thick * (1.0 + 0.7 * (targets.bideltoid_breadth - m.bideltoid_breadth) / added)).clamp(0.7, 1.8);
-            out = self.apply(&sx, &sz, &kappa, thick);
+            scaled = self.scaled(&sx, &sz, &kappa, thick);
+            if round == 39 {
+                out = (0..self.v.len()).map(|i| scaled.point(i)).collect();
+            } else {
+                for &i in &read {
+                    out[i] = scaled.point(i);
+                }
+            }
         }
         out
     }
