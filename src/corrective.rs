@@ -65,23 +65,44 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
         .filter_map(|t| crate::bend::bend(rig, &rig.rest_pose(), &crate::bend::BendParams::new(rig.len(), Angles::from_array(*t))).ok().map(|r| r.joints))
         .collect();
     let posed: Vec<Vec<DAffine3>> = checked.iter().map(|p| skel.pose_world(p)).collect();
-    let plain: Vec<Vec<DVec3>> = posed.iter().map(|w| normals_of(&torso::skin(mesh, &bind, w))).collect();
+    let plain_skinned: Vec<Vec<Vec3>> = posed.iter().map(|w| torso::skin(mesh, &bind, w)).collect();
+    let plain: Vec<Vec<DVec3>> = plain_skinned.iter().map(|p| normals_of(p)).collect();
     let mut mask = vec![1.0; nv];
     // What does not depend on the damping mask (supports, plain skinning at each limit, its volume
     // change) is prepared once per shape; each fit only redoes the masked amplitude and the scale.
     let fitting = Fitting::new(rig, skel, mesh, &neighbours);
     let prepared: Vec<Prepared> = (0..rig.len()).into_par_iter().flat_map_iter(|j| fitting.prepare(j)).collect();
-    let mut morphs: Vec<Morph> = prepared.par_iter().map(|p| fitting.shape(p, &mask)).collect();
+    let mut fits: Vec<Fit> = prepared.par_iter().map(|p| fitting.shape(p, &mask)).collect();
+    let mut morphs: Vec<Morph> = fits.iter().map(|f| f.morph.clone()).collect();
+    let mut affected = vec![false; mesh.indices.len() / 3];
     for _ in 0..DAMPING_ROUNDS {
         let mut hit = vec![0.0; nv];
         let mut any = false;
-        for ((pose, world), n_plain) in checked.iter().zip(&posed).zip(&plain) {
+        for (((pose, world), n_plain), plain_at) in checked.iter().zip(&posed).zip(&plain).zip(&plain_skinned) {
+            // Only triangles with a vertex the shapes move can differ from plain skinning (whose folds
+            // do not count): the others keep plain skinning's positions and normals.
             let moved = apply(&mesh.positions, &morphs, &weights(rig, pose));
-            let n = normals_of(&torso::skin_positions(mesh, &moved, &bind, world));
+            let skinning: Vec<DAffine3> = bind.iter().zip(world).map(|(b, p)| *p * b.inverse()).collect();
+            let mut at = plain_at.clone();
+            let mut changed = vec![false; nv];
+            for (i, (m, p)) in moved.iter().zip(&mesh.positions).enumerate() {
+                if m.to_array().map(f32::to_bits) != p.to_array().map(f32::to_bits) {
+                    changed[i] = true;
+                    at[i] = skin_vertex(mesh, *m, i, &skinning);
+                }
+            }
+            let mut n = n_plain.clone();
+            for (t, tri) in mesh.indices.chunks_exact(3).enumerate() {
+                affected[t] = tri.iter().any(|&i| changed[i as usize]);
+                if affected[t] {
+                    let [a, b, c] = [tri[0], tri[1], tri[2]].map(|i| at[i as usize].as_dvec3());
+                    n[t] = (b - a).cross(c - a).normalize_or_zero();
+                }
+            }
             for &(a, b) in topology.adjacent_pairs() {
                 let (a, b) = (a as usize, b as usize);
                 // Below the margin's cosine (with room for rounding) the angle cannot pass it.
-                if n[a].dot(n[b]) > FOLD_MARGIN_COS + 1e-6 {
+                if !(affected[a] || affected[b]) || n[a].dot(n[b]) > FOLD_MARGIN_COS + 1e-6 {
                     continue;
                 }
                 let d = crate::meshcheck::dihedral(n[a], n[b]);
@@ -102,7 +123,8 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
         if !any {
             break;
         }
-        smooth(&mut hit, &neighbours, SMOOTHING);
+        let reach = dilate(&hit, &neighbours, SMOOTHING);
+        smooth_on(&mut hit, &neighbours, &reach, SMOOTHING);
         let peak = hit.iter().copied().fold(0.0, f64::max);
         let mut changed = vec![false; nv];
         for ((m, h), c) in mask.iter_mut().zip(&hit).zip(&mut changed) {
@@ -110,21 +132,10 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
             *c = next != *m;
             *m = next;
         }
-        // A shape none of whose support changed is kept as it was (its fit would give the same shape).
-        morphs = prepared
-            .par_iter()
-            .zip(morphs)
-            .map(|(p, old)| {
-                if p.support.iter().any(|&i| changed[i as usize]) {
-                    if std::env::var("SPR_DEBUG").is_ok() {
-                        eprintln!("refit {}", p.name);
-                    }
-                    fitting.shape(p, &mask)
-                } else {
-                    old
-                }
-            })
-            .collect();
+        // A shape none of whose support changed is kept as it was (its fit would give the same shape);
+        // the others redo only what the changed mask reaches.
+        fits.par_iter_mut().zip(&prepared).for_each(|(fit, p)| fitting.refit(p, fit, &mask, &changed));
+        morphs = fits.iter().map(|f| f.morph.clone()).collect();
     }
     morphs
 }
@@ -139,6 +150,12 @@ struct Fitting<'a> {
     mesh: &'a TorsoMesh,
     neighbours: &'a [Vec<u32>],
     bind_inv: Vec<DAffine3>,
+    /// The skinning matrices of the rest pose (`bind · bind⁻¹`, not exactly the identity), the vertices
+    /// skinned with them, each triangle's term of [`torso::volume`] there and its (doubled) bind area.
+    rest_skinning: Vec<DAffine3>,
+    rest_bent: Vec<Vec3>,
+    rest_terms: Vec<f64>,
+    bind_area: Vec<f64>,
     v0: f64,
     sigma: Vec<f64>,
     share: Vec<f64>,
@@ -174,22 +191,26 @@ struct Prepared {
     d_bent: f64,
 }
 
-/// `passes` steps of [`smooth_on`] on local slots (see [`Prepared`]): the same arithmetic in the same order.
-fn smooth_local(values: &mut [f64], nb_start: &[u32], nb_list: &[u32], passes: usize) {
-    let n = nb_start.len() - 1;
-    let mut next = vec![0.0; n];
-    for _ in 0..passes {
-        for (l, o) in next.iter_mut().enumerate() {
-            let nb = &nb_list[nb_start[l] as usize..nb_start[l + 1] as usize];
-            *o = if nb.is_empty() {
-                values[l]
-            } else {
-                let mean = nb.iter().map(|&k| values[k as usize]).sum::<f64>() / nb.len() as f64;
-                0.5 * (values[l] + mean)
-            };
-        }
-        values[..n].copy_from_slice(&next);
+/// One step of [`smooth_on`] at local slot `l` (see [`Prepared`]): the same arithmetic in the same order.
+fn smoothed_at(values: &[f64], nb_start: &[u32], nb_list: &[u32], l: usize) -> f64 {
+    let nb = &nb_list[nb_start[l] as usize..nb_start[l + 1] as usize];
+    if nb.is_empty() {
+        values[l]
+    } else {
+        let mean = nb.iter().map(|&k| values[k as usize]).sum::<f64>() / nb.len() as f64;
+        0.5 * (values[l] + mean)
     }
+}
+
+/// One shape's fit, and what a refit under a changed mask reuses: the amplitude after each smoothing
+/// pass (local slots, [`SMOOTHING`] + 1 of them), the unit shape and it skinned at the limit (per
+/// vertex of the shape), and each moved triangle's volume change.
+struct Fit {
+    morph: Morph,
+    passes: Vec<Vec<f64>>,
+    unit: Vec<Vec3>,
+    moved: Vec<Vec3>,
+    terms: Vec<f64>,
 }
 
 impl<'a> Fitting<'a> {
@@ -203,12 +224,19 @@ impl<'a> Fitting<'a> {
                 }
             }
         }
+        let bind_inv: Vec<DAffine3> = bind.iter().map(|b| b.inverse()).collect();
+        let rest_skinning: Vec<DAffine3> = bind.iter().zip(&bind_inv).map(|(w, b)| *w * *b).collect();
+        let rest_bent: Vec<Vec3> = (0..mesh.positions.len()).map(|i| skin_vertex(mesh, mesh.positions[i], i, &rest_skinning)).collect();
         Fitting {
             rig,
             skel,
             mesh,
             neighbours,
-            bind_inv: bind.iter().map(|b| b.inverse()).collect(),
+            rest_terms: mesh.indices.chunks_exact(3).map(|t| volume_term(&rest_bent, t)).collect(),
+            bind_area: mesh.indices.chunks_exact(3).map(|t| triangle_area(t.iter().map(|&v| mesh.positions[v as usize]))).collect(),
+            rest_skinning,
+            rest_bent,
+            bind_inv,
             v0: torso::volume(&mesh.positions, &mesh.indices),
             sigma: spine_coordinates(skel, mesh),
             share: chain_shares(skel, mesh),
@@ -252,18 +280,39 @@ impl<'a> Fitting<'a> {
             pose[j].flexion = limit;
             let world = skel.pose_world(&pose);
             let skinning: Vec<DAffine3> = world.iter().zip(&self.bind_inv).map(|(w, b)| *w * *b).collect();
-            let bent: Vec<Vec3> = (0..nv).map(|i| skin_vertex(mesh, mesh.positions[i], i, &skinning)).collect();
-            let ratio = |i: usize| {
+            // Nodes the limit leaves where they are skin as at rest, bit for bit: only the vertices
+            // weighted to a moved node are skinned again, and only their triangles' volume terms redone.
+            let node_moved: Vec<bool> = skinning.iter().zip(&self.rest_skinning).map(|(a, b)| affine_bits(a) != affine_bits(b)).collect();
+            let mut bent = self.rest_bent.clone();
+            let mut vertex_moved = vec![false; nv];
+            for (i, m) in vertex_moved.iter_mut().enumerate() {
+                let (js, ws) = (mesh.joints[i], mesh.weights[i]);
+                if (0..4).any(|k| ws[k] != 0.0 && node_moved[js[k] as usize]) {
+                    *m = true;
+                    bent[i] = skin_vertex(mesh, mesh.positions[i], i, &skinning);
+                }
+            }
+            // Each triangle's (doubled) area at the limit, computed once when first needed.
+            let mut bent_area = vec![f64::NAN; mesh.indices.len() / 3];
+            let mut ratio = |i: usize| {
                 let (mut a1, mut a0) = (0.0, 0.0);
                 for &t in &self.triangles_of[i] {
-                    let tri = &mesh.indices[3 * t as usize..3 * t as usize + 3];
-                    a1 += triangle_area(tri.iter().map(|&v| bent[v as usize]));
-                    a0 += triangle_area(tri.iter().map(|&v| mesh.positions[v as usize]));
+                    let t = t as usize;
+                    if bent_area[t].is_nan() {
+                        bent_area[t] = triangle_area(mesh.indices[3 * t..3 * t + 3].iter().map(|&v| bent[v as usize]));
+                    }
+                    a1 += bent_area[t];
+                    a0 += self.bind_area[t];
                 }
                 if a0 > 0.0 { a1 / a0 } else { 1.0 }
             };
             let base = support.iter().zip(&raw).map(|(&i, &w)| w * ratio(i as usize).min(1.0).powi(2)).collect();
-            let d_bent = torso::volume(&bent, &mesh.indices) - self.v0;
+            let terms = mesh
+                .indices
+                .chunks_exact(3)
+                .zip(&self.rest_terms)
+                .map(|(t, &rest)| if t.iter().any(|&i| vertex_moved[i as usize]) { volume_term(&bent, t) } else { rest });
+            let d_bent = terms.sum::<f64>() / 6.0 - self.v0;
             let mut seen = vec![false; mesh.indices.len() / 3];
             let mut triangles = Vec::new();
             for &i in &indices {
@@ -293,28 +342,111 @@ impl<'a> Fitting<'a> {
 
     /// The shape of `p` under `mask` (one damping factor per vertex): the unit swelling skinned at the
     /// limit, its volume change summed over the triangles it moves, scaled to cancel plain skinning's.
-    fn shape(&self, p: &Prepared, mask: &[f64]) -> Morph {
+    fn shape(&self, p: &Prepared, mask: &[f64]) -> Fit {
         let mesh = self.mesh;
         if p.indices.is_empty() {
             // No vertex near the seam (a degenerate mesh): keep the layout with one zero offset.
-            return Morph { name: p.name.clone(), indices: vec![0], offsets: vec![Vec3::ZERO] };
+            let morph = Morph { name: p.name.clone(), indices: vec![0], offsets: vec![Vec3::ZERO] };
+            return Fit { morph, passes: Vec::new(), unit: Vec::new(), moved: Vec::new(), terms: Vec::new() };
         }
         let mut amp = vec![0.0; p.active.len() + 1];
         for ((&l, &i), &b) in p.support_local.iter().zip(&p.support).zip(&p.base) {
             amp[l as usize] = b * mask[i as usize];
         }
-        smooth_local(&mut amp, &p.nb_start, &p.nb_list, SMOOTHING);
+        let mut passes = vec![amp];
+        for k in 0..SMOOTHING {
+            let mut next = passes[k].clone();
+            for (l, o) in next[..p.active.len()].iter_mut().enumerate() {
+                *o = smoothed_at(&passes[k], &p.nb_start, &p.nb_list, l);
+            }
+            passes.push(next);
+        }
+        let amp = &passes[SMOOTHING];
         let unit: Vec<Vec3> = p.indices.iter().zip(&p.indices_local).map(|(&i, &l)| mesh.normals[i as usize] * (UNIT * amp[l as usize] as f32)).collect();
         // The unit shape skinned: it moves the vertices `indices` only.
         let moved: Vec<Vec3> = p.indices.iter().zip(&unit).map(|(&i, u)| skin_vertex(mesh, mesh.positions[i as usize] + *u, i as usize, &p.skinning)).collect();
+        let terms: Vec<f64> = p.triangles.iter().map(|(slots, before)| triangle_change(slots, before, &moved)).collect();
+        let morph = self.scaled(p, &unit, &terms);
+        Fit { morph, passes, unit, moved, terms }
+    }
+
+    /// [`Fitting::shape`] of `p` under `mask`, which differs from the mask of `fit` only at the
+    /// vertices `changed` marks: only the slots the changed mask reaches through the smoothing are
+    /// recomputed (the others would compute the same numbers), and nothing when the support has none.
+    fn refit(&self, p: &Prepared, fit: &mut Fit, mask: &[f64], changed: &[bool]) {
+        let mesh = self.mesh;
+        if p.indices.is_empty() || !p.support.iter().any(|&i| changed[i as usize]) {
+            return;
+        }
+        let n = p.active.len();
+        let mut dirty = vec![false; n + 1];
+        let mut list: Vec<u32> = Vec::new();
+        for ((&l, &i), &b) in p.support_local.iter().zip(&p.support).zip(&p.base) {
+            if changed[i as usize] {
+                fit.passes[0][l as usize] = b * mask[i as usize];
+                dirty[l as usize] = true;
+                list.push(l);
+            }
+        }
+        for k in 0..SMOOTHING {
+            // A slot of pass k + 1 changes only if it or a neighbour changed in pass k.
+            for at in 0..list.len() {
+                let l = list[at] as usize;
+                for &m in &p.nb_list[p.nb_start[l] as usize..p.nb_start[l + 1] as usize] {
+                    if (m as usize) < n && !std::mem::replace(&mut dirty[m as usize], true) {
+                        list.push(m);
+                    }
+                }
+            }
+            let (before, after) = fit.passes.split_at_mut(k + 1);
+            for &l in &list {
+                after[0][l as usize] = smoothed_at(&before[k], &p.nb_start, &p.nb_list, l as usize);
+            }
+        }
+        let amp = &fit.passes[SMOOTHING];
+        for (k, (&i, &l)) in p.indices.iter().zip(&p.indices_local).enumerate() {
+            if dirty[l as usize] {
+                fit.unit[k] = mesh.normals[i as usize] * (UNIT * amp[l as usize] as f32);
+                fit.moved[k] = skin_vertex(mesh, mesh.positions[i as usize] + fit.unit[k], i as usize, &p.skinning);
+            }
+        }
+        for ((slots, before), term) in p.triangles.iter().zip(&mut fit.terms) {
+            if slots.iter().any(|&c| c != u32::MAX && dirty[p.indices_local[c as usize] as usize]) {
+                *term = triangle_change(slots, before, &fit.moved);
+            }
+        }
+        fit.morph = self.scaled(p, &fit.unit, &fit.terms);
+    }
+
+    /// The morph of `p` from its unit shape and the volume change of each triangle it moves: scaled
+    /// to cancel plain skinning's volume change at the limit.
+    fn scaled(&self, p: &Prepared, unit: &[Vec3], terms: &[f64]) -> Morph {
         let mut d_shape = 0.0;
-        for (slots, before) in &p.triangles {
-            let after = [0, 1, 2].map(|c| if slots[c] != u32::MAX { moved[slots[c] as usize] } else { before[c] });
-            d_shape += tet_volume(&after) - tet_volume(before);
+        for t in terms {
+            d_shape += t;
         }
         let s = if d_shape.abs() > 1e-12 * self.v0.abs().max(1e-9) { (-p.d_bent / d_shape) as f32 } else { 0.0 };
         Morph { name: p.name.clone(), indices: p.indices.clone(), offsets: unit.iter().map(|u| *u * s).collect() }
     }
+}
+
+/// The volume change of one triangle a shape moves (its corners' places in the shape's vertices,
+/// `u32::MAX` where it does not move them, and their plain-skinned positions), given the shape's
+/// skinned vertices.
+fn triangle_change(slots: &[u32; 3], before: &[Vec3; 3], moved: &[Vec3]) -> f64 {
+    let after = [0, 1, 2].map(|c| if slots[c] != u32::MAX { moved[slots[c] as usize] } else { before[c] });
+    tet_volume(&after) - tet_volume(before)
+}
+
+/// A triangle's term of [`torso::volume`] (six times its tetrahedron's signed volume), the same arithmetic.
+fn volume_term(positions: &[Vec3], t: &[u32]) -> f64 {
+    let [a, b, c] = [t[0], t[1], t[2]].map(|i| positions[i as usize].as_dvec3());
+    a.dot(b.cross(c))
+}
+
+/// The bits of an affine map, to tell a node that moved from one that did not (even by rounding).
+fn affine_bits(a: &DAffine3) -> [u64; 12] {
+    a.to_cols_array().map(f64::to_bits)
 }
 
 /// The signed volume of the tetrahedron of a triangle and the origin (its term in [`torso::volume`]).
@@ -433,19 +565,6 @@ fn vertex_neighbours(nv: usize, indices: &[u32]) -> Vec<Vec<u32>> {
         v.dedup();
     }
     out
-}
-
-/// `passes` Laplacian smoothing steps (each value moves half way to its neighbours' mean).
-fn smooth(values: &mut [f64], neighbours: &[Vec<u32>], passes: usize) {
-    for _ in 0..passes {
-        let prev = values.to_vec();
-        for (i, nb) in neighbours.iter().enumerate() {
-            if !nb.is_empty() {
-                let mean = nb.iter().map(|&k| prev[k as usize]).sum::<f64>() / nb.len() as f64;
-                values[i] = 0.5 * (prev[i] + mean);
-            }
-        }
-    }
 }
 
 /// The morph weights of a pose (degrees, rig order): two per joint, `[w_flex, w_ext]`, each in `[0, 1]`
