@@ -649,13 +649,10 @@ pub fn weight_param(rig: &Rig) -> f64 {
 fn blend(d: &Data, male: f64, weight: f64) -> Vec<DVec3> {
     let (lo, hi) = ((0.5 - weight).max(0.0) * 2.0, (weight - 0.5).max(0.0) * 2.0);
     let s = |n: &str| &d.shapes[n];
-    let mut p: Vec<DVec3> = (0..d.meta.points)
-        .map(|i| {
-            d.base[i]
-                + (s("female")[i] + s("female_minweight")[i] * lo + s("female_maxweight")[i] * hi) * (1.0 - male)
-                + (s("male")[i] + s("male_minweight")[i] * lo + s("male_maxweight")[i] * hi) * male
-        })
-        .collect();
+    let (f, f_min, f_max) = (s("female"), s("female_minweight"), s("female_maxweight"));
+    let (m, m_min, m_max) = (s("male"), s("male_minweight"), s("male_maxweight"));
+    let mut p: Vec<DVec3> =
+        (0..d.meta.points).map(|i| d.base[i] + (f[i] + f_min[i] * lo + f_max[i] * hi) * (1.0 - male) + (m[i] + m_min[i] * lo + m_max[i] * hi) * male).collect();
     let floor = p[..d.meta.body_points].iter().map(|q| q.y).fold(f64::INFINITY, f64::min);
     for q in &mut p {
         q.y -= floor;

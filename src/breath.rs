@@ -142,8 +142,27 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Option<Morph> {
     // clearance from the arms).
     let arm: Vec<DVec3> =
         p.iter().zip(&share).filter(|(q, s)| **s < 0.9 && f64::from(q.y) > bottom && f64::from(q.y) < top).map(|(q, _)| q.as_dvec3()).collect();
+    // The arm points in cubes a little larger than the clearance: a point farther than a cube from
+    // `q` is outside the clearance, so the nearest one within the 27 cubes round `q` (if any is within
+    // the clearance) is the nearest of all, and otherwise `u` is 1 either way.
+    const CELL: f64 = 1.2 * ARM_CLEARANCE;
+    let cell = |q: DVec3| (q / CELL).floor().as_i64vec3();
+    let mut cubes: std::collections::HashMap<glam::I64Vec3, Vec<DVec3>> = std::collections::HashMap::new();
+    for a in &arm {
+        cubes.entry(cell(*a)).or_default().push(*a);
+    }
     let clearance = |q: DVec3| {
-        let d2 = arm.iter().map(|a| a.distance_squared(q)).fold(f64::INFINITY, f64::min);
+        let c = cell(q);
+        let mut d2 = f64::INFINITY;
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(pts) = cubes.get(&(c + glam::I64Vec3::new(dx, dy, dz))) {
+                        d2 = pts.iter().map(|a| a.distance_squared(q)).fold(d2, f64::min);
+                    }
+                }
+            }
+        }
         let u = (d2.sqrt() / ARM_CLEARANCE).min(1.0);
         u * u * (3.0 - 2.0 * u)
     };

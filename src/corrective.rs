@@ -55,9 +55,9 @@ const DAMPING_ROUNDS: usize = 4;
 /// `s = −ΔV_pose / ΔV_shape`.
 pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     let nv = mesh.positions.len();
-    let neighbours = vertex_neighbours(nv, &mesh.indices);
+    let neighbours = vertex_neighbours_cached(nv, &mesh.indices);
     let bind = skel.pose_world(&rig.rest_pose());
-    let topology = crate::meshcheck::Topology::new(&mesh.positions, &mesh.indices);
+    let topology = topology_cached(&mesh.positions, &mesh.indices);
     let normals_of = |p: &[Vec3]| crate::meshcheck::face_normals(p, &mesh.indices);
     let bind_normals = normals_of(&mesh.positions);
     let checked: Vec<Vec<Angles>> = FIGURE_TARGETS
@@ -75,6 +75,7 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     let mut fits: Vec<Fit> = prepared.par_iter().map(|p| fitting.shape(p, &mask)).collect();
     let mut morphs: Vec<Morph> = fits.iter().map(|f| f.morph.clone()).collect();
     let mut affected = vec![false; mesh.indices.len() / 3];
+    let (mut changed, mut skinned, mut shaped) = (vec![false; nv], vec![Vec3::ZERO; nv], vec![DVec3::ZERO; affected.len()]);
     for _ in 0..DAMPING_ROUNDS {
         let mut hit = vec![0.0; nv];
         let mut any = false;
@@ -83,29 +84,33 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
             // do not count): the others keep plain skinning's positions and normals.
             let moved = apply(&mesh.positions, &morphs, &weights(rig, pose));
             let skinning: Vec<DAffine3> = bind.iter().zip(world).map(|(b, p)| *p * b.inverse()).collect();
-            let mut at = plain_at.clone();
-            let mut changed = vec![false; nv];
+            // `skinned` and `shaped` hold the positions and normals where `changed` / `affected` say.
             for (i, (m, p)) in moved.iter().zip(&mesh.positions).enumerate() {
-                if m.to_array().map(f32::to_bits) != p.to_array().map(f32::to_bits) {
-                    changed[i] = true;
-                    at[i] = skin_vertex(mesh, *m, i, &skinning);
+                changed[i] = m.to_array().map(f32::to_bits) != p.to_array().map(f32::to_bits);
+                if changed[i] {
+                    skinned[i] = skin_vertex(mesh, *m, i, &skinning);
                 }
             }
-            let mut n = n_plain.clone();
+            let at = |i: u32| if changed[i as usize] { skinned[i as usize] } else { plain_at[i as usize] };
             for (t, tri) in mesh.indices.chunks_exact(3).enumerate() {
                 affected[t] = tri.iter().any(|&i| changed[i as usize]);
                 if affected[t] {
-                    let [a, b, c] = [tri[0], tri[1], tri[2]].map(|i| at[i as usize].as_dvec3());
-                    n[t] = (b - a).cross(c - a).normalize_or_zero();
+                    let [a, b, c] = [tri[0], tri[1], tri[2]].map(|i| at(i).as_dvec3());
+                    shaped[t] = (b - a).cross(c - a).normalize_or_zero();
                 }
             }
+            let n = |t: usize| if affected[t] { shaped[t] } else { n_plain[t] };
             for &(a, b) in topology.adjacent_pairs() {
                 let (a, b) = (a as usize, b as usize);
-                // Below the margin's cosine (with room for rounding) the angle cannot pass it.
-                if !(affected[a] || affected[b]) || n[a].dot(n[b]) > FOLD_MARGIN_COS + 1e-6 {
+                if !(affected[a] || affected[b]) {
                     continue;
                 }
-                let d = crate::meshcheck::dihedral(n[a], n[b]);
+                let (na, nb) = (n(a), n(b));
+                // Below the margin's cosine (with room for rounding) the angle cannot pass it.
+                if na.dot(nb) > FOLD_MARGIN_COS + 1e-6 {
+                    continue;
+                }
+                let d = crate::meshcheck::dihedral(na, nb);
                 // Only folds the shapes make (or deepen), not those of the bind mesh or of plain skinning.
                 if d > FOLD_MARGIN
                     && d > crate::meshcheck::dihedral(bind_normals[a], bind_normals[b]) + 1.0
@@ -183,9 +188,10 @@ struct Prepared {
     indices: Vec<u32>,
     indices_local: Vec<u32>,
     /// The skinning matrices at the limit, and the triangles the shape moves in the order its fit sums
-    /// them: per corner its place in `indices` (`u32::MAX`: not moved) and its plain-skinned position.
+    /// them: per corner its place in `indices` (`u32::MAX`: not moved) and its plain-skinned position,
+    /// and the triangle's [`tet_volume`] there.
     skinning: Vec<DAffine3>,
-    triangles: Vec<([u32; 3], [Vec3; 3])>,
+    triangles: Vec<([u32; 3], [Vec3; 3], f64)>,
     /// Plain skinning's volume change at the limit, of the whole mesh (its rounding is part of the
     /// fitted scale).
     d_bent: f64,
@@ -319,7 +325,8 @@ impl<'a> Fitting<'a> {
                 for &t in &self.triangles_of[i as usize] {
                     if !std::mem::replace(&mut seen[t as usize], true) {
                         let tri = &mesh.indices[3 * t as usize..3 * t as usize + 3];
-                        triangles.push(([0, 1, 2].map(|c| place[tri[c] as usize]), [0, 1, 2].map(|c| bent[tri[c] as usize])));
+                        let before = [0, 1, 2].map(|c| bent[tri[c] as usize]);
+                        triangles.push(([0, 1, 2].map(|c| place[tri[c] as usize]), before, tet_volume(&before)));
                     }
                 }
             }
@@ -365,7 +372,7 @@ impl<'a> Fitting<'a> {
         let unit: Vec<Vec3> = p.indices.iter().zip(&p.indices_local).map(|(&i, &l)| mesh.normals[i as usize] * (UNIT * amp[l as usize] as f32)).collect();
         // The unit shape skinned: it moves the vertices `indices` only.
         let moved: Vec<Vec3> = p.indices.iter().zip(&unit).map(|(&i, u)| skin_vertex(mesh, mesh.positions[i as usize] + *u, i as usize, &p.skinning)).collect();
-        let terms: Vec<f64> = p.triangles.iter().map(|(slots, before)| triangle_change(slots, before, &moved)).collect();
+        let terms: Vec<f64> = p.triangles.iter().map(|(slots, before, v)| triangle_change(slots, before, *v, &moved)).collect();
         let morph = self.scaled(p, &unit, &terms);
         Fit { morph, passes, unit, moved, terms }
     }
@@ -388,9 +395,12 @@ impl<'a> Fitting<'a> {
                 list.push(l);
             }
         }
-        for k in 0..SMOOTHING {
-            // A slot of pass k + 1 changes only if it or a neighbour changed in pass k.
-            for at in 0..list.len() {
+        // A slot of pass k + 1 changes only if it or a neighbour changed in pass k: breadth first from
+        // the changed slots, `list[..ends[k]]` are those within k rings.
+        let mut ends = vec![list.len()];
+        for _ in 0..SMOOTHING {
+            let from = if ends.len() > 1 { ends[ends.len() - 2] } else { 0 };
+            for at in from..list.len() {
                 let l = list[at] as usize;
                 for &m in &p.nb_list[p.nb_start[l] as usize..p.nb_start[l + 1] as usize] {
                     if (m as usize) < n && !std::mem::replace(&mut dirty[m as usize], true) {
@@ -398,8 +408,11 @@ impl<'a> Fitting<'a> {
                     }
                 }
             }
+            ends.push(list.len());
+        }
+        for k in 0..SMOOTHING {
             let (before, after) = fit.passes.split_at_mut(k + 1);
-            for &l in &list {
+            for &l in &list[..ends[k + 1]] {
                 after[0][l as usize] = smoothed_at(&before[k], &p.nb_start, &p.nb_list, l as usize);
             }
         }
@@ -410,9 +423,9 @@ impl<'a> Fitting<'a> {
                 fit.moved[k] = skin_vertex(mesh, mesh.positions[i as usize] + fit.unit[k], i as usize, &p.skinning);
             }
         }
-        for ((slots, before), term) in p.triangles.iter().zip(&mut fit.terms) {
+        for ((slots, before, v), term) in p.triangles.iter().zip(&mut fit.terms) {
             if slots.iter().any(|&c| c != u32::MAX && dirty[p.indices_local[c as usize] as usize]) {
-                *term = triangle_change(slots, before, &fit.moved);
+                *term = triangle_change(slots, before, *v, &fit.moved);
             }
         }
         fit.morph = self.scaled(p, &fit.unit, &fit.terms);
@@ -431,11 +444,11 @@ impl<'a> Fitting<'a> {
 }
 
 /// The volume change of one triangle a shape moves (its corners' places in the shape's vertices,
-/// `u32::MAX` where it does not move them, and their plain-skinned positions), given the shape's
-/// skinned vertices.
-fn triangle_change(slots: &[u32; 3], before: &[Vec3; 3], moved: &[Vec3]) -> f64 {
+/// `u32::MAX` where it does not move them, their plain-skinned positions and its tetrahedron's volume
+/// there), given the shape's skinned vertices.
+fn triangle_change(slots: &[u32; 3], before: &[Vec3; 3], volume_before: f64, moved: &[Vec3]) -> f64 {
     let after = [0, 1, 2].map(|c| if slots[c] != u32::MAX { moved[slots[c] as usize] } else { before[c] });
-    tet_volume(&after) - tet_volume(before)
+    tet_volume(&after) - volume_before
 }
 
 /// A triangle's term of [`torso::volume`] (six times its tetrahedron's signed volume), the same arithmetic.
@@ -548,6 +561,40 @@ fn smooth_on(values: &mut [f64], neighbours: &[Vec<u32>], active: &[u32], passes
 /// `cos²(πx/2)` on `|x| < 1`, else 0: a smooth (C¹) bump of height 1 and half-width 1.
 fn window(x: f64) -> f64 {
     if x.abs() >= 1.0 { 0.0 } else { (std::f64::consts::FRAC_PI_2 * x).cos().powi(2) }
+}
+
+/// [`crate::meshcheck::Topology::new`], kept for the last mesh seen: a mesh with the same triangles
+/// whose vertices weld the same way (bit-identical positions, as there) has the same topology.
+fn topology_cached(positions: &[Vec3], indices: &[u32]) -> std::sync::Arc<crate::meshcheck::Topology> {
+    type Cached = (Vec<u32>, Vec<u32>, std::sync::Arc<crate::meshcheck::Topology>);
+    static LAST: std::sync::Mutex<Option<Cached>> = std::sync::Mutex::new(None);
+    // Each vertex's weld: the lowest index with its position.
+    let mut first: std::collections::HashMap<[u32; 3], u32> = std::collections::HashMap::with_capacity(positions.len());
+    let weld: Vec<u32> = positions.iter().enumerate().map(|(i, p)| *first.entry(p.to_array().map(f32::to_bits)).or_insert(i as u32)).collect();
+    if let Some((w, idx, topology)) = LAST.lock().expect("topology cache").as_ref()
+        && *w == weld
+        && idx == indices
+    {
+        return topology.clone();
+    }
+    let topology = std::sync::Arc::new(crate::meshcheck::Topology::new(positions, indices));
+    *LAST.lock().expect("topology cache") = Some((weld, indices.to_vec(), topology.clone()));
+    topology
+}
+
+/// [`vertex_neighbours`], kept for the last triangle list seen (every figure of a batch has the same).
+fn vertex_neighbours_cached(nv: usize, indices: &[u32]) -> std::sync::Arc<Vec<Vec<u32>>> {
+    type Cached = (usize, Vec<u32>, std::sync::Arc<Vec<Vec<u32>>>);
+    static LAST: std::sync::Mutex<Option<Cached>> = std::sync::Mutex::new(None);
+    if let Some((n, idx, nb)) = LAST.lock().expect("neighbour cache").as_ref()
+        && *n == nv
+        && idx == indices
+    {
+        return nb.clone();
+    }
+    let nb = std::sync::Arc::new(vertex_neighbours(nv, indices));
+    *LAST.lock().expect("neighbour cache") = Some((nv, indices.to_vec(), nb.clone()));
+    nb
 }
 
 /// The vertices sharing an edge with each vertex.
