@@ -1,6 +1,6 @@
 """Checks characters bound with `spinerig bind` in Blender, against the file they were bound from.
 
-Usage: $SPINERIG_PYTHON scripts/check_bind.py [--folds-measured] ORIGINAL.glb BOUND.glb PLAYED.glb [[--folds-measured] ORIGINAL BOUND PLAYED ...]
+Usage: $SPINERIG_PYTHON scripts/check_bind.py ORIGINAL.glb BOUND.glb PLAYED.glb [ORIGINAL BOUND PLAYED ...]
 
 BOUND.glb is `spinerig bind ORIGINAL.glb -o BOUND.glb`; PLAYED.glb is `spinerig bake CLIP... --onto
 BOUND.glb -o PLAYED.glb`. Blender imports each (bone_heuristic='BLENDER'):
@@ -14,9 +14,7 @@ BOUND.glb -o PLAYED.glb`. Blender imports each (bone_heuristic='BLENDER'):
   least half to the chain, vertices welded by position, each boundary loop closed by a fan to its mean,
   as spinerig's meshcheck::Region) within ±2 % of the bind pose, and no new folds (adjacent triangles
   turning by more than 120° where they do not in the bind pose).
-`--folds-measured TRIPLE...` (before a triple) prints that character's folds as a MEASURED line instead
-of checking them, for a known shortfall that test.sh names.
-Prints PASS/FAIL/MEASURED lines and `N passed, M failed`.
+Prints PASS/FAIL lines and `N passed, M failed`.
 """
 import json
 import math
@@ -222,7 +220,7 @@ def bind_pose(arm, body, tri, torso, pairs, loops):
     return v0, b0, fold0
 
 
-def check_clip(tag, frames, body, tri, torso, pairs, loops, rest, name, folds_measured):
+def check_clip(tag, frames, body, tri, torso, pairs, loops, rest, name):
     """Volumes (whole mesh and torso) and new folds over the keys `frames` of clip `name` (its action in
     use), against the bind pose `rest` = (torso volume, whole volume, folds)."""
     v0, b0, fold0 = rest
@@ -243,13 +241,10 @@ def check_clip(tag, frames, body, tri, torso, pairs, loops, rest, name, folds_me
     check(abs(worst) <= TOL_TORSO_VOLUME, f"{tag}: `{name}`: the torso's volume within ±{TOL_TORSO_VOLUME * 100:.0f} % of the bind pose at {len(frames)} keys",
           f"worst {worst * 100:+.2f} % at frame {at} of {v0 * 1000:.1f} L")
     folds = f"{new_folds} new folds (> {FOLD_DEGREES:.0f}°) at the worst key" + (f", frame {fold_at}" if fold_at is not None else "")
-    if folds_measured:
-        print(f"MEASURED {tag}: `{name}`: {folds} over {len(frames)} keys (not checked: --folds-measured)")
-    else:
-        check(new_folds == 0, f"{tag}: `{name}`: no new folds (> {FOLD_DEGREES:.0f}°) at {len(frames)} keys", folds)
+    check(new_folds == 0, f"{tag}: `{name}`: no new folds (> {FOLD_DEGREES:.0f}°) at {len(frames)} keys", folds)
 
 
-def check_played(played, folds_measured=False):
+def check_played(played):
     tag = os.path.basename(played)
     doc, _ = read_gltf(played)
     worlds, parent = node_worlds(doc)
@@ -286,24 +281,16 @@ def check_played(played, folds_measured=False):
             continue
         use_action(arm, act)
         sums_over_keys(tag, f"`{name}`", arm, names, parents, rest_w, rest_f, frames, targets)
-        check_clip(tag, frames, body, tri, torso, pairs, loops, rest, name, folds_measured)
+        check_clip(tag, frames, body, tri, torso, pairs, loops, rest, name)
 
 
 def main(argv):
-    triples, measured = [], False
-    for a in argv:
-        if a == "--folds-measured":
-            measured = True
-            continue
-        if not triples or len(triples[-1][0]) == 3:
-            triples.append(([], measured))
-            measured = False
-        triples[-1][0].append(a)
-    if not triples or len(triples[-1][0]) != 3:
+    if not argv or len(argv) % 3:
         sys.exit(__doc__)
-    for (original, bound, played), folds_measured in triples:
+    for k in range(0, len(argv), 3):
+        original, bound, played = argv[k:k + 3]
         check_bound(original, bound)
-        check_played(played, folds_measured)
+        check_played(played)
     finish()
 
 

@@ -117,9 +117,6 @@ for c in "$chars/makehuman_mixamo.glb" "$chars/makehuman_game_engine.glb" "$char
   stem="$(basename "$c")"; stem="${stem%.*}"
   "$bin" bind "$c" --quiet -o "$bound/${stem}_bound.glb"
   "$bin" bake breathing roll circle --onto "$bound/${stem}_bound.glb" --quiet -o "$bound/${stem}_played.glb" -o "$bound/${stem}_played.usda"
-  # The VRM-named skeleton carries spinerig's own torso re-skinned onto three spine bones: bound back
-  # onto the chain, its belly still folds in the roll's deepest keys (printed as MEASURED, not checked).
-  if [ "$stem" = vrm_skeleton ]; then bind_checks+=(--folds-measured); fi
   bind_checks+=("$c" "$bound/${stem}_bound.glb" "$bound/${stem}_played.glb")
 done
 echo "== bound characters: glTF-Validator"
@@ -178,7 +175,6 @@ node scripts/validate_gltf.mjs "$rt"/*.glb
 run_check "$out/check_retarget.log" scripts/check_retarget.py "${rt_checks[@]}"
 echo "== bound characters in Blender: one armature, weights kept, sums at every key, volume and folds (scripts/check_bind.py; log in $out/check_bind.log)"
 run_check "$out/check_bind.log" scripts/check_bind.py "${bind_checks[@]}"
-grep -E '^MEASURED' "$out/check_bind.log" || true
 # Names with control characters, quotes and backslashes (tests/names/): usd-core reads them back exactly,
 # the stage passes every check_usd.py check, the .gltf passes the validator.
 mkdir -p "$out/names"

@@ -51,10 +51,17 @@ pub struct FileBindOptions {
     pub correctives: bool,
 }
 
-/// The blend at each seam of a character, as a fraction of the shorter neighbouring segment: the whole
-/// of it (the built-in body blends over 0.8). A narrower blend folds the skin under the breasts of
-/// the MakeHuman test characters in the roll's deepest flexion (1 and 7 new folds at 0.8, none at 1).
-const SEAM: f64 = 1.0;
+/// The blend at each seam of a character, as a fraction of the shorter neighbouring segment: one and a
+/// half of it, so neighbouring blends overlap (the built-in body blends over 0.8). A narrower blend
+/// folds the skin under the breasts of the MakeHuman test characters in the roll's deepest flexion (1
+/// and 7 new folds at 0.8), and, with the planes half way to level, their belly (1 at 1.3).
+const SEAM: f64 = 1.5;
+
+/// How far a character's seam planes are turned from square to the chain towards level: the fraction of
+/// the way to horizontal. Square to the curved chain (0) the planes of the lumbar and lower thoracic
+/// joints cross in front of a belly 15 cm deep and fold it in the roll (62 new folds on the torso of the
+/// VRM-named preset skeleton bound back); level (1) folds the MakeHuman test characters' flanks (3–6).
+const SEAM_LEVEL: f64 = 0.5;
 
 /// How far from the shoulder girdles' skin a character's torso skin rides the girdle's vertebra
 /// ([`bind::ride_girdles`]), metres at the rig's scale. The built-in figure's 16 cm
@@ -307,7 +314,7 @@ pub fn bind_file(doc: &GltfFile, rig: &Rig, opts: &FileBindOptions) -> Result<(G
         return Err(bad(&src, "meshes", "has no skinned primitive with POSITION, JOINTS_0 and WEIGHTS_0; export the skin weights"));
     }
 
-    let Fitted { turn, back, names, renamed, skins, rig_s, scale, placed, skinned } = fit_character(doc, &chain, &replaced, &prims, &world, rig)?;
+    let Fitted { turn, back, names, renamed, skins, rig_s, scale, placed, seams, skinned } = fit_character(doc, &chain, &replaced, &prims, &world, rig)?;
     let canon = |p: DVec3| turn.transform_point3(p);
     let n = rig_s.joints.len();
     let cw = placed.skeleton.pose_world(&rig_s.rest_pose());
@@ -335,7 +342,7 @@ pub fn bind_file(doc: &GltfFile, rig: &Rig, opts: &FileBindOptions) -> Result<(G
 
     // Weights: each vertex's share on the replaced bones split over the chain's slices, written into
     // the slots those bones held (then free slots, then a second set); every other pair kept as it was.
-    let changed = split_weights(&mut out, &prims, &skins, &slot_of, &replaced, &skinned, &placed, &node_of, turn, &src)?;
+    let changed = split_weights(&mut out, &prims, &skins, &slot_of, &replaced, &skinned, &seams, &node_of, turn, &src)?;
     let total_vertices: usize = prims.iter().map(|p| p.world.len()).sum();
 
     // Animations: channels of replaced bones dropped, those of re-parented bones re-expressed in
@@ -380,6 +387,8 @@ struct Fitted {
     rig_s: Rig,
     scale: f64,
     placed: bind::Placement,
+    /// The seams splitting the spine weights over the placed chain.
+    seams: CharacterSeams,
     /// The merged mesh on `placed.skeleton`, the girdle skin riding its vertebra.
     skinned: TorsoMesh,
 }
@@ -417,13 +426,15 @@ fn fit_character(doc: &GltfFile, chain: &crate::retarget::SpineChain, replaced: 
         back_depth: rig_s.anthropometry.back_depth,
         sacrum_height: Some(if whole { floor + rig_s.anthropometry.sacrum_height } else { hips.y }),
         head_site: Some(DVec3::new(head_xz.x, top, head_xz.z)),
-        seam: SEAM,
+        // Only the slices re-parenting bones come from `place`'s seams; the weights split by CharacterSeams.
+        seam: 1.0,
     };
     let placed = bind::place(&character, &spine_bones, &rig_s, &bopts).map_err(|e| bad(src, "spine", format!("{e}")))?;
     let cw = placed.skeleton.pose_world(&rig_s.rest_pose());
-    let mut skinned = placed.skin(&character.mesh);
+    let seams = CharacterSeams::new(&cw, rig_s.joints.len());
+    let mut skinned = seams.skin(&placed, &character.mesh);
     bind::ride_girdles(&placed.skeleton, &cw, &mut skinned, GIRDLE_RADIUS * scale);
-    Ok(Fitted { turn, back, names, renamed, skins, rig_s, scale, placed, skinned })
+    Ok(Fitted { turn, back, names, renamed, skins, rig_s, scale, placed, seams, skinned })
 }
 
 /// Appends a node for every chain node without one (`usize::MAX` in `node_of`, set to the new index)
@@ -729,12 +740,12 @@ fn split_weights(
     slot_of: &[HashMap<usize, usize>],
     replaced: &[usize],
     skinned: &TorsoMesh,
-    placed: &bind::Placement,
+    seams: &CharacterSeams,
     node_of: &[usize],
     turn: DAffine3,
     src: &str,
 ) -> Result<usize> {
-    let n = placed.skeleton.joint_count;
+    let n = seams.planes.len();
     let mut changed = 0;
     let mut split = Vec::new();
     let mut done_acc = HashSet::new();
@@ -772,7 +783,7 @@ fn split_weights(
             split.clear();
             split.extend((0..4).filter(|&k| js[k] as usize <= n && ws[k] > 0.0).map(|k| (js[k] as usize, f64::from(ws[k]))));
             if split.is_empty() {
-                placed.split(turn.transform_point3(p.world[v]), &mut split);
+                seams.split(turn.transform_point3(p.world[v]), &mut split);
             }
             split.sort_by(|a, b| b.1.total_cmp(&a.1));
             if free.len() < split.len() && new_sets.len() < 2 {
@@ -1478,4 +1489,97 @@ fn file_morphs(doc: &GltfFile, rig: &Rig, prims: &[Prim]) -> Result<Option<Vec<c
     }
     morphs.iter_mut().for_each(compact);
     Ok(Some(morphs))
+}
+
+/// The seams that split a character's spine weights over the placed chain: a plane through each joint
+/// node, its normal [`SEAM_LEVEL`] of the way from the chain's direction there to vertical, blended over
+/// [`SEAM`] of the shorter neighbouring segment (the lowest joint's over the segment above it alone: the
+/// sacrum's slice is the whole pelvis below, and the sacrum node sits a few millimetres under L5_S1, so
+/// that seam was hard and folded the lower belly in the roll).
+struct CharacterSeams {
+    /// Per joint node `1..=n`: (centre, unit normal, half-width of the blend), metres.
+    planes: Vec<(DVec3, DVec3, f64)>,
+}
+
+impl CharacterSeams {
+    /// Seams of the chain at rest `cw` (canonical frame; nodes `0..=n + 1`, `n` joints).
+    fn new(cw: &[DAffine3], n: usize) -> CharacterSeams {
+        let at = |i: usize| cw[i].translation;
+        let planes = (1..=n)
+            .map(|i| {
+                let (below, c, above) = (at(i - 1), at(i), at(i + 1));
+                let along = (above - below).normalize_or(DVec3::Y);
+                let normal = along.lerp(DVec3::Y, SEAM_LEVEL).normalize_or(DVec3::Y);
+                let segment = if i == 1 { (above - c).length() } else { (c - below).length().min((above - c).length()) };
+                (c, normal, 0.5 * SEAM * segment)
+            })
+            .collect();
+        CharacterSeams { planes }
+    }
+
+    /// The chain nodes (`0` = `sacrum`) sharing the point `p` (canonical frame, metres), weights summing
+    /// to 1: node `k` takes `R_k − R_{k+1}`, `R_k` a smoothstep from 0 to 1 across seam `k`.
+    fn split(&self, p: DVec3, out: &mut Vec<(usize, f64)>) {
+        out.clear();
+        let n = self.planes.len();
+        let ramp = |k: usize| match k {
+            0 => 1.0,
+            k if k > n => 0.0,
+            k => {
+                let (c, normal, half) = self.planes[k - 1];
+                let u = (0.5 + 0.5 * (p - c).dot(normal) / half.max(1e-9)).clamp(0.0, 1.0);
+                u * u * (3.0 - 2.0 * u)
+            }
+        };
+        let mut prev = 1.0;
+        for k in 0..=n {
+            let next = ramp(k + 1);
+            if prev - next > 1e-9 {
+                out.push((k, prev - next));
+            }
+            prev = next;
+        }
+        let total: f64 = out.iter().map(|x| x.1).sum();
+        out.iter_mut().for_each(|x| x.1 /= total.max(1e-12));
+    }
+
+    /// The character's mesh with its weights on the placed skeleton's nodes: each vertex's spine share
+    /// split over the chain, its other weights on their bones' nodes, the four largest kept and
+    /// renormalized (the largest takes the rounding).
+    fn skin(&self, placed: &bind::Placement, mesh: &TorsoMesh) -> TorsoMesh {
+        let mut out = mesh.clone();
+        let mut split = Vec::new();
+        for i in 0..mesh.positions.len() {
+            let (j, w) = (mesh.joints[i], mesh.weights[i]);
+            let total = f64::from(w.iter().sum::<f32>().max(1e-12));
+            let mut inf: Vec<(usize, f64)> = Vec::with_capacity(8);
+            let mut add = |node: usize, x: f64| match inf.iter_mut().find(|e| e.0 == node) {
+                Some(e) => e.1 += x,
+                None => inf.push((node, x)),
+            };
+            for k in 0..4 {
+                if let Some(node) = placed.bone_nodes[j[k] as usize].filter(|_| w[k] > 0.0) {
+                    add(node, f64::from(w[k]) / total);
+                }
+            }
+            if placed.spine_weight[i] > 0.0 {
+                self.split(mesh.positions[i].as_dvec3(), &mut split);
+                for &(node, x) in &split {
+                    add(node, placed.spine_weight[i] * x);
+                }
+            }
+            inf.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+            inf.truncate(4);
+            let kept: f64 = inf.iter().map(|x| x.1).sum();
+            let (mut jj, mut ww) = ([0u16; 4], [0f32; 4]);
+            for (k, &(node, x)) in inf.iter().enumerate() {
+                jj[k] = node as u16;
+                ww[k] = (x / kept) as f32;
+            }
+            ww[0] = 1.0 - ww[1..].iter().sum::<f32>();
+            out.joints[i] = jj;
+            out.weights[i] = ww;
+        }
+        out
+    }
 }

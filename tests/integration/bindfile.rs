@@ -415,23 +415,45 @@ fn test_characters_bound_keep_volume_without_new_folds_or_intersections() {
     for (name, ext) in [("makehuman_mixamo", "glb"), ("makehuman_game_engine", "glb"), ("makehuman_vrm", "vrm")] {
         let file = chars.join(format!("{name}.{ext}"));
         assert!(file.is_file(), "{} is missing; run scripts/make_characters.py", file.display());
-        let (bound, plain) = (dir.path().join(format!("{name}_bound.glb")), dir.path().join(format!("{name}_plain.glb")));
-        run_ok(&["bind", file.to_str().unwrap(), "-o", bound.to_str().unwrap(), "--quiet"]);
-        for (c, folds, intersections, volume, torso) in quality_over_clips(&bound, &spinerig::clip::BUILTIN_CLIPS, true, 1.0) {
-            assert_eq!(folds, 0, "{name} {c}: {folds} new folds");
-            assert_eq!(intersections, 0, "{name} {c}: {intersections} new self-intersecting triangle pairs");
-            assert!(volume.abs() <= 0.02, "{name} {c}: whole volume {:+.2} %", 100.0 * volume);
-            assert!(torso.abs() <= 0.02, "{name} {c}: torso volume {:+.2} %", 100.0 * torso);
-        }
-        // The checks can fail: plain skinning loses the torso's volume, correctives driven at three
-        // times their weights crumple it.
-        run_ok(&["bind", file.to_str().unwrap(), "--correctives", "no", "-o", plain.to_str().unwrap(), "--quiet"]);
-        let roll = |f: &Path, on: bool, gain: f32| quality_over_clips(f, &["roll"], on, gain)[0];
-        let plain = roll(&plain, false, 1.0);
-        assert!(plain.4 < -0.02, "{name}: plain skinning keeps the torso's volume in the roll ({plain:?}), so that check proves nothing");
-        let over = roll(&bound, true, 3.0);
-        assert!(over.1 > 0 || over.2 > 0, "{name}: overdriven correctives neither fold nor intersect in the roll ({over:?}), so those checks prove nothing");
+        bound_character_is_clean(&file, name, dir.path(), false);
     }
+}
+
+/// Binds `file` into `dir` and plays the built-in clips on it: no new folds, no new self-intersections,
+/// the whole mesh's and the torso's volume within ±2 %; without correctives, or with them overdriven,
+/// the roll shows the defects (so the checks can fail): a lost volume, and folds or crossings (or, with
+/// `over_volume`, a volume off by more than 2 % instead: a smooth tube swells but does not fold).
+fn bound_character_is_clean(file: &Path, name: &str, dir: &Path, over_volume: bool) {
+    let (bound, plain) = (dir.join(format!("{name}_bound.glb")), dir.join(format!("{name}_plain.glb")));
+    run_ok(&["bind", file.to_str().unwrap(), "-o", bound.to_str().unwrap(), "--quiet"]);
+    for (c, folds, intersections, volume, torso) in quality_over_clips(&bound, &spinerig::clip::BUILTIN_CLIPS, true, 1.0) {
+        assert_eq!(folds, 0, "{name} {c}: {folds} new folds");
+        assert_eq!(intersections, 0, "{name} {c}: {intersections} new self-intersecting triangle pairs");
+        assert!(volume.abs() <= 0.02, "{name} {c}: whole volume {:+.2} %", 100.0 * volume);
+        assert!(torso.abs() <= 0.02, "{name} {c}: torso volume {:+.2} %", 100.0 * torso);
+    }
+    // The checks can fail: plain skinning loses the torso's volume, correctives driven at three
+    // times their weights crumple it.
+    run_ok(&["bind", file.to_str().unwrap(), "--correctives", "no", "-o", plain.to_str().unwrap(), "--quiet"]);
+    let roll = |f: &Path, on: bool, gain: f32| quality_over_clips(f, &["roll"], on, gain)[0];
+    let plain = roll(&plain, false, 1.0);
+    assert!(plain.4 < -0.02, "{name}: plain skinning keeps the torso's volume in the roll ({plain:?}), so that check proves nothing");
+    let over = roll(&bound, true, 3.0);
+    let caught = over.1 > 0 || over.2 > 0 || (over_volume && over.4.abs() > 0.02);
+    assert!(caught, "{name}: overdriven correctives neither fold nor intersect in the roll ({over:?}), so those checks prove nothing");
+}
+
+/// spinerig's own torso on the VRM-named preset skeleton (three spine bones `spine`, `chest`,
+/// `upperChest` carrying it 6/7/4 joints each, as `bake --skeleton vrm` writes it) bound back onto the
+/// chain: as clean over the clips as the MakeHuman characters (with the seams square to the chain its
+/// belly folded in the roll: 62 new folds, 136 intersecting pairs). Its correctives overdriven threefold
+/// swell the torso by 24 % in the roll rather than fold it.
+#[test]
+fn the_vrm_named_preset_skeleton_bound_back_plays_the_clips_without_new_folds() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("vrm_skeleton.glb");
+    run_ok(&["bake", "breathing", "--skeleton", "vrm", "-o", file.to_str().unwrap(), "--quiet"]);
+    bound_character_is_clean(&file, "vrm_skeleton", dir.path(), true);
 }
 
 /// Keys of one channel: (time in seconds, value).
