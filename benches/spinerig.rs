@@ -99,5 +99,101 @@ fn body(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bend_one, bake, write, body);
-criterion_main!(benches);
+/// A scaled sample of the 1 000-asset batch of `scripts/bench.sh` (adult-average breathing assets at
+/// statures evenly spaced from 1.45 to 1.95 m, each a different body, written as .glb): 20 of its
+/// statures, the default figure, against the same 20 assets on the parametric torso as the baseline.
+/// Times ×50 estimate the whole batch on the same cores.
+fn batch(c: &mut Criterion) {
+    batch_group(c, "batch");
+}
+
+/// The groups of [`batch`] under any measurement.
+fn batch_group<M: criterion::measurement::Measurement>(c: &mut Criterion<M>, name: &str) {
+    use spinerig::batch::{Manifest, run_all};
+    let manifest: Manifest =
+        serde_json::from_str(r#"{"rigs": ["adult-average"], "statures": {"from": 1.45, "to": 1.95, "count": 20}, "clips": ["breathing"], "formats": ["glb"]}"#)
+            .unwrap();
+    let jobs = manifest.jobs("bench").unwrap();
+    let figure = manifest.settings("bench").unwrap();
+    let torso = spinerig::batch::Settings { body: BodyKind::Torso, ..figure };
+    let dir = tempfile::tempdir().unwrap();
+    let mut group = c.benchmark_group(name);
+    group.sample_size(10);
+    group.throughput(Throughput::Elements(jobs.len() as u64));
+    let run = |settings: &spinerig::batch::Settings| {
+        let results = run_all(&jobs, settings, dir.path(), &|_| {});
+        assert!(results.iter().all(|r| r.outcome.is_ok()));
+    };
+    group.bench_function("baseline_torso_20_statures", |b| b.iter(|| run(&torso)));
+    group.bench_function("figure_20_statures", |b| b.iter(|| run(&figure)));
+    group.finish();
+}
+
+/// Criterion's measurement of the process's CPU time (all threads, user and system), nanoseconds:
+/// on a machine shared with other work, wall time mostly measures the others' load.
+struct CpuTime;
+
+fn cpu_now() -> u64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `t` is a valid timespec for clock_gettime to write.
+    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
+}
+
+impl criterion::measurement::Measurement for CpuTime {
+    type Intermediate = u64;
+    type Value = std::time::Duration;
+    fn start(&self) -> u64 {
+        cpu_now()
+    }
+    fn end(&self, start: u64) -> std::time::Duration {
+        std::time::Duration::from_nanos(cpu_now() - start)
+    }
+    fn add(&self, a: &std::time::Duration, b: &std::time::Duration) -> std::time::Duration {
+        *a + *b
+    }
+    fn zero(&self) -> std::time::Duration {
+        std::time::Duration::ZERO
+    }
+    fn to_f64(&self, v: &std::time::Duration) -> f64 {
+        v.as_nanos() as f64
+    }
+    fn formatter(&self) -> &dyn criterion::measurement::ValueFormatter {
+        &CpuFormatter
+    }
+}
+
+/// Shows CPU nanoseconds in seconds or milliseconds.
+struct CpuFormatter;
+
+impl criterion::measurement::ValueFormatter for CpuFormatter {
+    fn scale_values(&self, typical: f64, values: &mut [f64]) -> &'static str {
+        let (div, unit) = if typical >= 1e9 { (1e9, "s (CPU)") } else { (1e6, "ms (CPU)") };
+        values.iter_mut().for_each(|v| *v /= div);
+        unit
+    }
+    fn scale_throughputs(&self, _typical: f64, throughput: &Throughput, values: &mut [f64]) -> &'static str {
+        let n = match throughput {
+            Throughput::Elements(n) | Throughput::Bytes(n) | Throughput::BytesDecimal(n) => *n as f64,
+            _ => 1.0,
+        };
+        values.iter_mut().for_each(|v| *v = n * 1e9 / *v);
+        "elem/s (CPU)"
+    }
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
+
+/// [`batch`] measured in CPU time (`batch_cpu/*`).
+fn batch_cpu(c: &mut Criterion<CpuTime>) {
+    batch_group(c, "batch_cpu");
+}
+
+criterion_group!(benches, bend_one, bake, write, body, batch);
+criterion_group! {
+    name = cpu;
+    config = Criterion::default().with_measurement(CpuTime);
+    targets = batch_cpu
+}
+criterion_main!(benches, cpu);
