@@ -7,7 +7,9 @@ BOUND.glb -o PLAYED.glb`. Blender imports each (bone_heuristic='BLENDER'):
 - BOUND: one armature holding `sacrum`, the rig's joints and every bone of ORIGINAL but the replaced ones
   (scenes[].extras.spinerig_bind.replaced; a bone named like a chain node comes back as NAME_bone); per
   skinned mesh and vertex, every weight on a bone that stays equals ORIGINAL's (≤ 1e-6), and the weights
-  on the chain sum to what the replaced bones had (≤ 1e-5);
+  on the chain sum to what the replaced bones had (≤ 1e-5); a VRM 1.0 file's humanoid map (kept by node
+  index) still names existing nodes, each bone's nearest mapped ancestor being its parent bone in VRM
+  1.0's table (specification/VRMC_vrm-1.0/humanoid.md);
 - PLAYED: one armature; per clip one action whose vertebral joint rotations sum to
   extras.spinerig.targets at every key (≤ 0.01°); at every key the whole mesh's volume (signed,
   uncapped: a glTF mesh split at UV seams is closed in space) and the torso's (the triangles weighted at
@@ -116,6 +118,40 @@ def check_bound(original, bound):
           f"worst {worst_kept:.1e}")
     check(worst_share <= 1e-5, f"{tag}: the chain's weights sum to the replaced bones' at the {changed} vertices that had any (≤ 1e-5)",
           f"worst {worst_share:.1e}")
+    if "VRMC_vrm" in doc.get("extensions", {}):
+        check_vrm_hierarchy(tag, doc)
+
+
+# VRM 1.0's humanoid parent of each bone (specification/VRMC_vrm-1.0/humanoid.md, "Humanoid bone
+# parent-child relationship"; non-humanoid nodes may lie between, an absent optional parent is skipped).
+VRM_PARENT = {"spine": "hips", "chest": "spine", "upperChest": "chest", "neck": "upperChest", "head": "neck",
+              "leftEye": "head", "rightEye": "head", "jaw": "head",
+              **{f"{s}{b}": (f"{s}{p}" if p != "upperChest" and p != "hips" else p) for s in ("left", "right") for b, p in (
+                  ("Shoulder", "upperChest"), ("UpperArm", "Shoulder"), ("LowerArm", "UpperArm"), ("Hand", "LowerArm"),
+                  ("UpperLeg", "hips"), ("LowerLeg", "UpperLeg"), ("Foot", "LowerLeg"), ("Toes", "Foot"))}}
+
+
+def check_vrm_hierarchy(tag, doc):
+    """The bound file's VRMC_vrm humanoid map still names nodes that exist, each bone's nearest humanoid
+    ancestor being its parent bone in VRM 1.0's table (the map is kept by node index through bind)."""
+    bones = doc["extensions"]["VRMC_vrm"]["humanoid"]["humanBones"]
+    nodes = doc["nodes"]
+    parent = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
+    bone_of = {b["node"]: name for name, b in bones.items()}
+    wrong = []
+    for name, b in bones.items():
+        if not 0 <= b["node"] < len(nodes):
+            wrong.append(f"{name}: node {b['node']} missing")
+            continue
+        want = VRM_PARENT.get(name)
+        while want is not None and want not in bones:
+            want = VRM_PARENT.get(want)
+        up = parent.get(b["node"])
+        while up is not None and up not in bone_of:
+            up = parent.get(up)
+        if bone_of.get(up) != want:
+            wrong.append(f"{name} under {bone_of.get(up)}, not {want}")
+    check(not wrong, f"{tag}: the VRM humanoid map's {len(bones)} bones keep VRM 1.0's parent-child relationships", "; ".join(wrong[:4]))
 
 
 def edge_pairs(tri):

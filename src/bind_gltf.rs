@@ -399,7 +399,7 @@ struct Fitted {
 fn fit_character(doc: &GltfFile, chain: &crate::retarget::SpineChain, replaced: &[usize], prims: &[Prim], world: &[DAffine3], rig: &Rig) -> Result<Fitted> {
     let (src, tree) = (doc.source.as_str(), &doc.tree);
     let all: Vec<DVec3> = prims.iter().flat_map(|p| p.world.iter().copied()).collect();
-    let vrm0 = doc.json["extensions"].get("VRM").is_some();
+    let vrm0 = doc.vrm_map() == Some(crate::character::VrmMap::V0);
     let back = faces_back(&all, world[chain.hips].translation, vrm0);
     let turn = if back { DAffine3::from_rotation_y(std::f64::consts::PI) } else { DAffine3::IDENTITY };
     let canon = |p: DVec3| turn.transform_point3(p);

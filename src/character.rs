@@ -27,6 +27,25 @@ const ARRAY_BUFFER: u32 = 34962;
 const ELEMENT_ARRAY_BUFFER: u32 = 34963;
 
 /// A glTF document held for editing: the JSON as read and the binary buffer 0 (the GLB's BIN chunk).
+/// Which VRM humanoid map a character file carries ([`GltfFile::vrm_map`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VrmMap {
+    /// VRM 1.0 (the `VRMC_vrm` extension; the model faces +Z).
+    V1,
+    /// VRM 0.x (the `VRM` extension; the model faces −Z).
+    V0,
+}
+
+impl VrmMap {
+    /// The glTF extension holding the map: `VRMC_vrm` or `VRM`.
+    pub fn extension(self) -> &'static str {
+        match self {
+            VrmMap::V1 => "VRMC_vrm",
+            VrmMap::V0 => "VRM",
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct GltfFile {
     /// Where it came from (a path or a built-in name), for messages.
@@ -235,22 +254,16 @@ impl GltfFile {
             chain.check(&self.tree, src)?;
             return Ok(chain);
         }
-        // VRM humanoid maps.
-        let vrm1 = &self.json["extensions"]["VRMC_vrm"]["humanoid"]["humanBones"];
-        let vrm1_node = |b: &str| vrm1[b]["node"].as_u64().map(|x| x as usize);
-        let vrm0 = self.json["extensions"]["VRM"]["humanoid"]["humanBones"].as_array();
-        let vrm0_node = |b: &str| vrm0.and_then(|a| a.iter().find(|x| x["bone"] == b)).and_then(|x| x["node"].as_u64()).map(|x| x as usize);
-        for (hips, neck, what) in [(vrm1_node("hips"), vrm1_node("neck"), "VRMC_vrm"), (vrm0_node("hips"), vrm0_node("neck"), "VRM")] {
-            if let (Some(h), Some(n)) = (hips, neck) {
-                if let Some(c) = (h < self.tree.names.len() && n < self.tree.names.len()).then(|| self.chain_between(h, n)).flatten() {
-                    return Ok(c);
-                }
-                return Err(bad(
-                    src,
-                    format!("extensions.{what}.humanoid"),
-                    "maps hips and neck to nodes without a spine bone between them; name the spine bones explicitly",
-                ));
+        // The VRM humanoid map.
+        if let (Some(map), Some(h), Some(n)) = (self.vrm_map(), self.vrm_node("hips"), self.vrm_node("neck")) {
+            if let Some(c) = (h < self.tree.names.len() && n < self.tree.names.len()).then(|| self.chain_between(h, n)).flatten() {
+                return Ok(c);
             }
+            return Err(bad(
+                src,
+                format!("extensions.{}.humanoid", map.extension()),
+                "maps hips and neck to nodes without a spine bone between them; name the spine bones explicitly",
+            ));
         }
         let norm: Vec<String> = self.tree.names.iter().map(|s| normalize(s)).collect();
         let found = |list: &[&str]| -> Vec<usize> {
@@ -282,6 +295,31 @@ impl GltfFile {
             necks.len()
         );
         Err(bad(src, "spine", format!("has no recognisable spine chain ({looked}); name the bones from the hips to the neck explicitly")))
+    }
+
+    /// The VRM humanoid map the file carries, if any: VRM 1.0's (`extensions.VRMC_vrm.humanoid.humanBones`,
+    /// bone name → `{node}`), else VRM 0.x's (`extensions.VRM.humanoid.humanBones`, a list of
+    /// `{bone, node}`). A VRM file is a binary glTF with one.
+    pub fn vrm_map(&self) -> Option<VrmMap> {
+        let ext = &self.json["extensions"];
+        if ext["VRMC_vrm"]["humanoid"]["humanBones"].is_object() {
+            Some(VrmMap::V1)
+        } else if ext["VRM"]["humanoid"]["humanBones"].is_array() {
+            Some(VrmMap::V0)
+        } else {
+            None
+        }
+    }
+
+    /// The node the file's VRM humanoid map gives the human bone `bone` (`hips`, `spine`, `neck`, …: the
+    /// names both versions share), if it maps it.
+    pub fn vrm_node(&self, bone: &str) -> Option<usize> {
+        let ext = &self.json["extensions"];
+        let node = match self.vrm_map()? {
+            VrmMap::V1 => &ext["VRMC_vrm"]["humanoid"]["humanBones"][bone]["node"],
+            VrmMap::V0 => ext["VRM"]["humanoid"]["humanBones"].as_array()?.iter().find(|x| x["bone"] == bone).map(|x| &x["node"])?,
+        };
+        node.as_u64().map(|x| x as usize)
     }
 
     /// Whether the file has a skinned mesh (a mesh node with a skin).
@@ -640,6 +678,29 @@ mod tests {
         assert_eq!(normalize("spine_01"), "spine01");
         assert_eq!(normalize("DEF-spine.004"), "defspine004");
         assert_eq!(normalize("Armature|Hips"), "hips");
+    }
+
+    #[test]
+    fn vrm_maps_of_both_versions_give_the_chain() {
+        let rig = crate::Rig::default_rig();
+        let (tree, chain) = crate::retarget::Preset::Vrm.skeleton(&rig).unwrap();
+        let mut doc = GltfFile::from_tree(&tree, None, "vrm");
+        assert_eq!((doc.vrm_map(), doc.vrm_node("hips")), (None, None));
+        // Node names nothing could guess: only the map tells the chain.
+        for node in doc.json["nodes"].as_array_mut().unwrap() {
+            node["name"] = serde_json::json!("bone");
+        }
+        doc.tree.names.iter_mut().for_each(|n| *n = "bone".into());
+        let bones = [("hips", chain.hips), ("spine", chain.spine[0]), ("neck", chain.neck)];
+        let v0: Vec<serde_json::Value> = bones.iter().map(|(b, n)| serde_json::json!({"bone": b, "node": n})).collect();
+        doc.json["extensions"] = serde_json::json!({"VRM": {"humanoid": {"humanBones": v0}}});
+        assert_eq!((doc.vrm_map(), doc.vrm_node("neck"), doc.vrm_node("chest")), (Some(VrmMap::V0), Some(chain.neck), None));
+        assert_eq!(doc.find_spine(None).unwrap(), chain);
+        // VRM 1.0 first when a file carries both.
+        let v1: serde_json::Map<String, serde_json::Value> = bones.iter().map(|(b, n)| (b.to_string(), serde_json::json!({"node": n}))).collect();
+        doc.json["extensions"]["VRMC_vrm"] = serde_json::json!({"specVersion": "1.0", "humanoid": {"humanBones": v1}});
+        assert_eq!((doc.vrm_map(), doc.vrm_node("spine")), (Some(VrmMap::V1), Some(chain.spine[0])));
+        assert_eq!(doc.find_spine(None).unwrap(), chain);
     }
 
     #[test]

@@ -75,12 +75,17 @@ pub struct SkeletonArgs {
 
 pub fn run(c: BakeCli) -> Result<()> {
     let inputs = check_files(&c)?;
+    // With --onto, the outputs against the character (a .vrm needs its humanoid map), before baking.
+    let onto = c.onto.as_ref().map(|p| spinerig::character::GltfFile::read(p)).transpose()?;
+    if let Some(doc) = &onto {
+        super::bind::check_character_outputs(&c.output, doc, true)?;
+    }
     let rig = c.body.apply(c.rig.load()?)?;
     let len = c.timing.length();
     let plans = plan_clips(&c, &rig, len)?;
     let animations = bake_all(&rig, &plans, len, !c.quiet && std::io::stderr().is_terminal())?;
-    if let Some(onto) = &c.onto {
-        return write_onto(&c, onto, &rig, animations);
+    if let Some(doc) = onto {
+        return write_onto(&c, doc, &rig, animations);
     }
     if let Some(target) = &c.target.skeleton {
         return super::retarget::run(&rig, &animations, target, &c.target, &c.output, c.quiet);
@@ -101,15 +106,12 @@ pub fn run(c: BakeCli) -> Result<()> {
 /// a typo fails fast and writes nothing; returns the inputs (path, how to name it).
 fn check_files(c: &BakeCli) -> Result<Vec<(PathBuf, String)>> {
     for p in &c.output {
-        if c.onto.is_some() && super::bind::is_vrm(p) {
-            continue; // a VRM character written back as .vrm: checked once the character is read
+        if c.onto.is_some() {
+            continue; // checked against the character (run: check_character_outputs)
         }
         let f = Format::of(p)?;
         if c.target.skeleton.is_some() && f != Format::Glb {
             anyhow::bail!("{}: with --skeleton the output is the character file with the clips added, written as .glb; name it FILE.glb", p.display());
-        }
-        if c.onto.is_some() && f != Format::Glb && f != Format::Usda {
-            anyhow::bail!("{}: with --onto the output is the character with the clips added, as .glb or .usda; name it FILE.glb or FILE.usda", p.display());
         }
     }
     let mut inputs: Vec<_> = c.rig.input().into_iter().chain(c.clips.iter().filter_map(|s| clip_input(s))).collect();
@@ -177,9 +179,8 @@ fn bake_all(rig: &spinerig::rig::Rig, plans: &[(clip::Plan, u32)], len: clip::Le
 }
 
 /// `--onto`: the bound character with the clips added (and its correctives fitted and keyed if asked).
-fn write_onto(c: &BakeCli, onto: &std::path::Path, rig: &spinerig::rig::Rig, animations: Vec<clip::Animation>) -> Result<()> {
-    let mut doc = spinerig::character::GltfFile::read(onto)?;
-    let base = doc.clone();
+fn write_onto(c: &BakeCli, base: spinerig::character::GltfFile, rig: &spinerig::rig::Rig, animations: Vec<clip::Animation>) -> Result<()> {
+    let mut doc = base.clone();
     let on = c.correctives == super::bind::YesNo::Yes;
     if on {
         spinerig::bind_gltf::add_correctives(&mut doc, rig)?;

@@ -6,6 +6,7 @@ use anyhow::Result;
 use clap::{Args, ValueEnum};
 use spinerig::bind_gltf::{self, FileBindOptions};
 use spinerig::character::GltfFile;
+use spinerig::export::Format;
 
 use super::common::RigArg;
 use super::pose::print_written;
@@ -47,38 +48,49 @@ pub fn is_vrm(p: &std::path::Path) -> bool {
     p.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("vrm"))
 }
 
-/// How a bound character is written to `p`: binary glTF for `.glb`, and for `.vrm` when `doc` carries
-/// a VRM humanoid map (`VRMC_vrm` or `VRM`: a VRM file is a binary glTF with it); otherwise what the
-/// extension says (`.usda`), or the error naming the file.
-fn character_format(p: &std::path::Path, doc: &GltfFile) -> Result<spinerig::export::Format> {
-    if is_vrm(p) {
-        let ext = &doc.json["extensions"];
-        if ext.get("VRMC_vrm").is_some() || ext.get("VRM").is_some() {
-            return Ok(spinerig::export::Format::Glb);
-        }
-        anyhow::bail!("{}: the character has no VRM humanoid map, so it cannot be written as .vrm; name the output FILE.glb", p.display());
-    }
-    Ok(spinerig::export::Format::of(p)?)
+/// How a bound character is written to `p`: binary glTF for `.vrm` (a VRM file is a binary glTF with its
+/// humanoid map), otherwise what the extension says.
+fn character_format(p: &std::path::Path) -> Result<Format> {
+    if is_vrm(p) { Ok(Format::Glb) } else { Ok(Format::of(p)?) }
 }
 
-/// Writes a bound character (`doc`, with its clips or pose already added) to every output: `.glb` as
-/// the file itself, `.usda` as spinerig's asset of its chain and merged mesh (`asset` builds it, once),
-/// all or none.
+/// Checks, before any work, that the bound character `doc` can be written to every output: `.glb`,
+/// `.usda` when `usda` (`pose`/`bake --onto`; `bind` writes the file alone), and `.vrm` when `doc`
+/// carries a VRM humanoid map. The error names the file and what to name it instead.
+pub fn check_character_outputs(outputs: &[PathBuf], doc: &GltfFile, usda: bool) -> Result<()> {
+    for p in outputs {
+        if is_vrm(p) && doc.vrm_map().is_none() {
+            anyhow::bail!("{}: the character has no VRM humanoid map, so it cannot be written as .vrm; name the output FILE.glb", p.display());
+        }
+        match character_format(p)? {
+            Format::Glb => {}
+            Format::Usda if usda => {}
+            _ if usda => {
+                anyhow::bail!("{}: a bound character is written as .glb or .usda (.vrm for a VRM); name the output FILE.glb or FILE.usda", p.display())
+            }
+            _ => anyhow::bail!("{}: a bound character is written as .glb (.vrm for a VRM); name the output FILE.glb", p.display()),
+        }
+    }
+    Ok(())
+}
+
+/// Writes a bound character (`doc`, with its clips or pose already added) to every output (checked by
+/// [`check_character_outputs`]): `.glb`/`.vrm` as the file itself, `.usda` as spinerig's asset of its
+/// chain and merged mesh (`asset` builds it, once), all or none.
 pub fn write_character(doc: &GltfFile, outputs: &[PathBuf], asset: impl FnOnce() -> spinerig::Result<spinerig::asset::Asset>, quiet: bool) -> Result<()> {
+    check_character_outputs(outputs, doc, true)?;
     let bytes = doc.to_glb();
     let mut usd = None;
     let mut asset = Some(asset);
     let mut staged = Vec::new();
     for p in outputs {
-        match character_format(p, doc)? {
-            spinerig::export::Format::Glb => staged.push(spinerig::io::stage(p, |w| w.write_all(&bytes).map_err(spinerig::io::write_error(p)))?),
-            spinerig::export::Format::Usda => {
-                if usd.is_none() {
-                    usd = Some((asset.take().expect("built once"))()?);
-                }
-                staged.extend(spinerig::export::stage_file(p, usd.as_ref().expect("just built"))?);
+        if character_format(p)? == Format::Usda {
+            if usd.is_none() {
+                usd = Some((asset.take().expect("built once"))()?);
             }
-            _ => anyhow::bail!("{}: a bound character is written as .glb or .usda; name the output FILE.glb (FILE.vrm for a VRM) or FILE.usda", p.display()),
+            staged.extend(spinerig::export::stage_file(p, usd.as_ref().expect("just built"))?);
+        } else {
+            staged.push(spinerig::io::stage(p, |w| w.write_all(&bytes).map_err(spinerig::io::write_error(p)))?);
         }
     }
     spinerig::io::commit(staged)?;
@@ -97,11 +109,7 @@ pub fn run(c: BindCli) -> Result<()> {
     let rig = c.rig.load()?;
     let doc = GltfFile::read(&c.character)?;
     let opts = FileBindOptions { spine: c.spine.clone(), correctives: c.correctives == YesNo::Yes };
-    for p in &c.output {
-        if character_format(p, &doc)? != spinerig::export::Format::Glb {
-            anyhow::bail!("{}: a bound character is written as .glb (or .vrm for a VRM); name the output OUT.glb", p.display());
-        }
-    }
+    check_character_outputs(&c.output, &doc, false)?;
     let (out, report) = bind_gltf::bind_file(&doc, &rig, &opts).map_err(flag_hint)?;
     let bytes = out.to_glb();
     let staged =

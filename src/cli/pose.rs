@@ -81,14 +81,11 @@ pub struct PoseCli {
 
 pub fn run(c: PoseCli) -> Result<()> {
     // Check every extension before any work, so a typo fails fast and writes nothing.
-    for p in &c.output {
-        if c.onto.is_some() && super::bind::is_vrm(p) {
-            continue; // a VRM character written back as .vrm: checked once the character is read
-        }
-        let f = Format::of(p)?;
-        if c.onto.is_some() && f != Format::Glb && f != Format::Usda {
-            anyhow::bail!("{}: a bound character is written as .glb or .usda; name the output FILE.glb or FILE.usda", p.display());
-        }
+    // With --onto, against the character (a .vrm needs its humanoid map).
+    let onto = c.onto.as_ref().map(|p| spinerig::character::GltfFile::read(p)).transpose()?;
+    match &onto {
+        Some(doc) => super::bind::check_character_outputs(&c.output, doc, true)?,
+        None => c.output.iter().try_for_each(|p| Format::of(p).map(drop))?,
     }
     let mut inputs: Vec<_> = c.solve.rig.input().into_iter().collect();
     if let Some(p) = &c.solve.current {
@@ -120,8 +117,8 @@ pub fn run(c: PoseCli) -> Result<()> {
             (rig, pose)
         }
     };
-    if let Some(onto) = &c.onto {
-        let mut doc = spinerig::character::GltfFile::read(onto)?;
+    if let Some(base) = onto {
+        let mut doc = base.clone();
         let on = c.correctives == super::bind::YesNo::Yes;
         if on {
             spinerig::bind_gltf::add_correctives(&mut doc, &rig)?;
@@ -130,7 +127,6 @@ pub fn run(c: PoseCli) -> Result<()> {
         if on {
             doc.set_morph_weights(&rig, &pose);
         }
-        let base = spinerig::character::GltfFile::read(onto)?;
         return super::bind::write_character(&doc, &c.output, || spinerig::bind_gltf::asset_of(&base, &rig, &pose, Vec::new(), on), false);
     }
     let asset = Asset::with_body(rig, &pose, c.skin.into(), c.figure.into())?;

@@ -255,6 +255,18 @@ fn a_vrm_humanoid_map_finds_the_chain_whatever_the_bone_names_and_survives() {
     let err = run_err(&["bind", first.to_str().unwrap(), "-o", not_vrm.to_str().unwrap()]);
     assert!(err.contains("not.vrm") && err.contains("no VRM humanoid map") && err.contains("FILE.glb"), "{err}");
     assert!(!not_vrm.exists());
+    // The same check for clips and poses onto a character, before any work.
+    let plain = dir.path().join("plain.glb");
+    run_ok(&["bind", first.to_str().unwrap(), "-o", plain.to_str().unwrap(), "--correctives", "no", "--quiet"]);
+    for cmd in [&["bake", "roll"][..], &["pose", "--target", "30,0,0"][..]] {
+        let e = run_err(&[cmd, &["--onto", plain.to_str().unwrap(), "-o", not_vrm.to_str().unwrap()]].concat());
+        assert!(e.contains("not.vrm") && e.contains("no VRM humanoid map"), "{e}");
+        assert!(!not_vrm.exists());
+    }
+    let read = spinerig::character::GltfFile::read(&vrm).unwrap();
+    assert_eq!(read.vrm_map(), Some(spinerig::character::VrmMap::V1));
+    assert_eq!((read.vrm_node("hips"), read.vrm_node("upperChest"), read.vrm_node("leftEye")), (Some(node("hips")), Some(node("upperChest")), None));
+    assert_eq!(spinerig::character::GltfFile::read(&first).unwrap().vrm_map(), None);
     assert!(text.contains(&format!("replaced bone{}, bone{}", node("hips"), node("spine"))), "{text}");
     let back = json_of(&std::fs::read(&out).unwrap());
     // The map still names a hierarchy: hips on the sacrum, the spine bones on vertebrae going up.
