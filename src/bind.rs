@@ -46,7 +46,9 @@ pub struct Character {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BindOptions {
     /// `Smooth` blends each vertex between the two slices at a seam over `seam` of the shorter
-    /// neighbouring segment; `Slices` gives every vertex wholly to its slice (rigid slices).
+    /// neighbouring segment, widening to the whole segment in front of the chain (from about the
+    /// back depth forward);
+    /// `Slices` gives every vertex wholly to its slice (rigid slices).
     pub mode: SkinMode,
     /// Distance from the vertebral-body centres forward of the back skin, metres (the rig's
     /// `anthropometry.back_depth`).
@@ -58,7 +60,8 @@ pub struct BindOptions {
     /// `head_height` above the top joint.
     pub head_site: Option<DVec3>,
     /// Smooth mode: the blend width at a seam as a fraction of the shorter neighbouring segment
-    /// (0 = a hard seam, 1 = the whole segment).
+    /// (0 = a hard seam, 1 = the whole segment) at the back and sides; the front blends over the whole
+    /// segment whatever it is (unless 0).
     pub seam: f64,
 }
 
@@ -91,13 +94,24 @@ fn smoothstep(u: f64) -> f64 {
     u * u * (3.0 - 2.0 * u)
 }
 
+/// Where a smooth seam widens in front of the chain, as fractions of the back depth forward of the
+/// joint node: behind `FRONT_SEAM.0` the seam blends over `BindOptions::seam` of the shorter segment
+/// (smoothstep), from `FRONT_SEAM.1` on over the whole of it, linearly; smoothstep between.
+const FRONT_SEAM: (f64, f64) = (0.8, 1.6);
+
 /// The seams of a placed chain: one plane per joint node (through the node, normal along the chain).
 #[derive(Clone, Debug)]
 struct Seams {
     centres: Vec<DVec3>,
     normals: Vec<DVec3>,
+    /// Per seam, the forward direction (the figure's front, +Z at rest, across the normal).
+    fronts: Vec<DVec3>,
     /// Half-width of the blend at each seam, metres (0 = hard).
     half: Vec<f64>,
+    /// Half-width of the blend in front of the chain: half the shorter segment, metres (0 = hard).
+    front_half: Vec<f64>,
+    /// Depths in front of the nodes where the front blend starts and is whole, metres.
+    front: (f64, f64),
 }
 
 impl Seams {
@@ -105,16 +119,36 @@ impl Seams {
     fn new(skel: &Skeleton, world: &[DAffine3], opts: &BindOptions) -> Seams {
         let n = skel.joint_count;
         let at = |i: usize| world[i].translation;
-        let mut s = Seams { centres: Vec::new(), normals: Vec::new(), half: Vec::new() };
+        let front = (FRONT_SEAM.0 * opts.back_depth, FRONT_SEAM.1 * opts.back_depth);
+        let mut s = Seams { centres: Vec::new(), normals: Vec::new(), fronts: Vec::new(), half: Vec::new(), front_half: Vec::new(), front };
+        let smooth = opts.mode == SkinMode::Smooth;
         for i in 1..=n {
             let (below, above) = (at(i - 1), at(i + 1));
             let c = at(i);
+            let normal = (above - below).normalize_or(DVec3::Y);
             s.centres.push(c);
-            s.normals.push((above - below).normalize_or(DVec3::Y));
+            s.normals.push(normal);
+            s.fronts.push(DVec3::X.cross(normal).normalize_or(DVec3::Z));
             let shorter = (c - below).length().min((above - c).length());
-            s.half.push(if opts.mode == SkinMode::Smooth { 0.5 * opts.seam.clamp(0.0, 1.0) * shorter } else { 0.0 });
+            s.half.push(if smooth { 0.5 * opts.seam.clamp(0.0, 1.0) * shorter } else { 0.0 });
+            s.front_half.push(if smooth { 0.5 * shorter } else { 0.0 });
         }
         s
+    }
+
+    /// The ramp across seam `k` (0-based) at `p`: 0 well below it, 1 well above; a step at a hard
+    /// seam, otherwise a smoothstep over `half[k]` either side, turning into a linear ramp over
+    /// `front_half[k]` in front of the chain.
+    fn ramp(&self, k: usize, p: DVec3) -> f64 {
+        let (d, half) = (self.above(k, p), self.half[k]);
+        if half <= 0.0 {
+            return f64::from(d >= 0.0);
+        }
+        let depth = (p - self.centres[k]).dot(self.fronts[k]);
+        let g = if self.front.1 > self.front.0 { smoothstep((depth - self.front.0) / (self.front.1 - self.front.0)) } else { 0.0 };
+        let h = half + g * (self.front_half[k] - half).max(0.0);
+        let u = (0.5 + 0.5 * d / h).clamp(0.0, 1.0);
+        smoothstep(u) * (1.0 - g) + u * g
     }
 
     /// Signed distance of `p` above seam `k` (0-based: seam k is joint node k + 1).
@@ -128,7 +162,7 @@ impl Seams {
     }
 
     /// Weights of `p` over the chain nodes `0..=n`, summing to 1: node k gets `R_k − R_{k+1}` where
-    /// `R_k` ramps from 0 to 1 across seam k (`R_0 = 1`, `R_{n+1} = 0`); a step at hard seams.
+    /// `R_k` ramps from 0 to 1 across seam k ([`Seams::ramp`]; `R_0 = 1`, `R_{n+1} = 0`).
     fn weights(&self, p: DVec3, out: &mut Vec<(usize, f64)>) {
         out.clear();
         let n = self.centres.len();
@@ -139,8 +173,7 @@ impl Seams {
             if k > n {
                 return 0.0;
             }
-            let (d, h) = (self.above(k - 1, p), self.half[k - 1]);
-            if h <= 0.0 { f64::from(d >= 0.0) } else { smoothstep(0.5 + 0.5 * d / h) }
+            self.ramp(k - 1, p)
         };
         let mut total = 0.0;
         let mut prev = ramp(0);
