@@ -9,8 +9,8 @@ use crate::rig::{Angles, Rig};
 use crate::torso::{SkinMode, TorsoMesh};
 
 /// How far from the shoulder girdle's skin (the clavicles and the upper arms' upper half) the torso's
-/// skin rides the girdle's vertebra, metres ([`crate::bind::ride_girdles`]).
-pub const GIRDLE_RADIUS: f64 = 0.16;
+/// skin slides along the chain towards the girdle's vertebra, metres ([`crate::bind::slide_girdles`]).
+pub const GIRDLE_RADIUS: f64 = 0.36;
 
 /// Which body an asset carries on the vertebral chain.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -171,7 +171,7 @@ impl Asset {
                 let mut bound = crate::bind::bind(&fig.character, &spine, rig, &opts)?;
                 if mode == SkinMode::Smooth {
                     let bind_world = bound.skeleton.pose_world(&rig.rest_pose());
-                    crate::bind::ride_girdles(&bound.skeleton, &bind_world, &mut bound.mesh, GIRDLE_RADIUS);
+                    crate::bind::slide_girdles(&bound.skeleton, &bind_world, &mut bound.mesh, GIRDLE_RADIUS);
                 }
                 (bound.skeleton, bound.mesh)
             }

@@ -433,13 +433,75 @@ pub fn world_aligned(head: Vec3) -> DAffine3 {
     DAffine3::from_rotation_translation(DQuat::IDENTITY, head.as_dvec3())
 }
 
+/// Within this distance of a girdle's skin (metres) the skin rides the girdle wholly ([`slide_girdles`]).
+pub const RIDE_PLATEAU: f64 = 0.02;
+
+/// Below a girdle's skin, heights count this many times in the distance to it ([`slide_girdles`]): the
+/// ride reaches across the chest and back farther than down the flank towards the waist.
+pub const RIDE_BELOW: f32 = 2.0;
+
+/// The exponent on the ride's smoothstep ([`slide_girdles`]): above 1 the slide fades faster away from
+/// the girdle, so the flank's slices keep more of their own bend.
+pub const RIDE_EXPONENT: f64 = 1.5;
+
+/// Slides the chain share of the skin next to each limb girdle along the chain towards the girdle's
+/// chain node, so the skin the girdle rests against moves with it: a girdle is a bone hanging from a
+/// chain node strictly between `sacrum` and the top joint (the clavicles); its skin is the vertices
+/// with half or more of their weight on it and on the upper half of its children (the upper arm, from
+/// the shoulder to half way to the elbow; `bind_world` gives the bones' rest positions). With `d` the
+/// distance (bind, metres; a point's height below counted [`RIDE_BELOW`] times) to the nearest such
+/// vertex and `a = smoothstep(1 − max(0, d − RIDE_PLATEAU) / radius)^RIDE_EXPONENT`, each chain weight
+/// on a node `k` below the girdle's node `g` moves to the place `k + a (g − k)` along the chain, shared
+/// linearly between the two nodes either side (a jump straight onto `g` would blend vertebrae far
+/// apart, and blended far-apart rotations shrink the torso in twists). Weights on limb bones and on
+/// nodes from `g` up stay. Smooth skin only (a mesh bound in slices mode is left as it is).
+pub fn slide_girdles(skel: &Skeleton, bind_world: &[DAffine3], mesh: &mut SkinnedMesh, radius: f64) {
+    let (girdle, roots) = girdles(skel);
+    if roots.is_empty() || radius <= 0.0 {
+        return;
+    }
+    let n = skel.joint_count;
+    for &(root, node) in &roots {
+        let grid = PointGrid::new(girdle_skin(skel, bind_world, mesh, &girdle, root), radius + RIDE_PLATEAU, RIDE_BELOW);
+        for i in 0..mesh.positions.len() {
+            let (js, ws) = (mesh.joints[i], mesh.weights[i]);
+            if !(0..4).any(|k| (js[k] as usize) < node && ws[k] > 0.0) {
+                continue;
+            }
+            let a = smoothstep(1.0 - (grid.nearest(mesh.positions[i]) - RIDE_PLATEAU).max(0.0) / radius).powf(RIDE_EXPONENT);
+            if a <= 0.0 {
+                continue;
+            }
+            let mut inf: Vec<(usize, f64)> = Vec::with_capacity(8);
+            for k in (0..4).filter(|&k| ws[k] > 0.0) {
+                let (j, w) = (js[k] as usize, f64::from(ws[k]));
+                if j > n || j >= node {
+                    add(&mut inf, j, w);
+                    continue;
+                }
+                let t = j as f64 + a * (node - j) as f64;
+                let (lo, f) = (t.floor(), t - t.floor());
+                add(&mut inf, lo as usize, w * (1.0 - f));
+                if f > 0.0 {
+                    add(&mut inf, lo as usize + 1, w * f);
+                }
+            }
+            inf.retain(|x| x.1 > 0.0);
+            let (jj, ww) = quantize(&mut inf);
+            mesh.joints[i] = jj;
+            mesh.weights[i] = ww;
+        }
+    }
+}
+
 /// Moves the chain share of the skin next to each limb girdle onto the girdle's chain node, so the
 /// skin the girdle rests against moves with it: a girdle is a bone hanging from a chain node strictly
 /// between `sacrum` and the top joint (the clavicles); its skin is the vertices with half or more of
 /// their weight on it and on the upper half of its children (the upper arm, from the shoulder to
 /// half way to the elbow; `bind_world` gives the bones' rest positions). A vertex at distance `d` (bind, metres) from
 /// the nearest such vertex moves the fraction `smoothstep(1 − d / radius)` of its chain weights onto
-/// the girdle's node. Smooth skin only (a mesh bound in slices mode is left as it is).
+/// the girdle's node. Smooth skin only (a mesh bound in slices mode is left as it is). A character's bind
+/// ([`crate::bind_gltf`]) uses this; the built-in figure slides instead ([`slide_girdles`]).
 pub fn ride_girdles(skel: &Skeleton, bind_world: &[DAffine3], mesh: &mut SkinnedMesh, radius: f64) {
     let (girdle, roots) = girdles(skel);
     if roots.is_empty() || radius <= 0.0 {
@@ -447,7 +509,7 @@ pub fn ride_girdles(skel: &Skeleton, bind_world: &[DAffine3], mesh: &mut Skinned
     }
     let n = skel.joint_count;
     for &(root, node) in &roots {
-        let grid = PointGrid::new(girdle_skin(skel, bind_world, mesh, &girdle, root), radius);
+        let grid = PointGrid::new(girdle_skin(skel, bind_world, mesh, &girdle, root), radius, 1.0);
         for i in 0..mesh.positions.len() {
             let (js, ws) = (mesh.joints[i], mesh.weights[i]);
             let chain: f64 = (0..4).filter(|&k| js[k] as usize <= n && ws[k] > 0.0).map(|k| f64::from(ws[k])).sum();
@@ -517,15 +579,17 @@ fn girdle_skin(skel: &Skeleton, world: &[DAffine3], mesh: &SkinnedMesh, girdle: 
     out
 }
 
-/// Points in a uniform grid of cubes of side `cell`, for the distance to the nearest one within `cell`.
+/// Points in a uniform grid of cubes of side `cell`, for the distance to the nearest one within `cell`,
+/// a point's height below the grid's points counted `below` (≥ 1) times.
 struct PointGrid {
     cell: f64,
+    below: f32,
     cells: std::collections::HashMap<(i64, i64, i64), Vec<Vec3>>,
 }
 
 impl PointGrid {
-    fn new(points: Vec<Vec3>, cell: f64) -> PointGrid {
-        let mut g = PointGrid { cell, cells: std::collections::HashMap::new() };
+    fn new(points: Vec<Vec3>, cell: f64, below: f32) -> PointGrid {
+        let mut g = PointGrid { cell, below, cells: std::collections::HashMap::new() };
         for p in points {
             g.cells.entry(g.key(p)).or_default().push(p);
         }
@@ -537,7 +601,8 @@ impl PointGrid {
         (k(p.x), k(p.y), k(p.z))
     }
 
-    /// Distance from `p` to the nearest point in its cell or the 26 around it (infinite if none), metres.
+    /// Distance from `p` to the nearest point in its cell or the 26 around it (infinite if none; heights
+    /// below counted `below` times), metres.
     fn nearest(&self, p: Vec3) -> f64 {
         let c = self.key(p);
         let mut d2 = f64::INFINITY;
@@ -545,7 +610,11 @@ impl PointGrid {
             for dy in -1..=1 {
                 for dz in -1..=1 {
                     for q in self.cells.get(&(c.0 + dx, c.1 + dy, c.2 + dz)).into_iter().flatten() {
-                        d2 = d2.min(f64::from((*q - p).length_squared()));
+                        let mut d = *q - p;
+                        if d.y > 0.0 {
+                            d.y *= self.below;
+                        }
+                        d2 = d2.min(f64::from(d.length_squared()));
                     }
                 }
             }

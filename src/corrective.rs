@@ -33,12 +33,16 @@ const SMOOTHING: usize = 8;
 pub const FIGURE_TARGETS: [[f64; 3]; 6] =
     [[-52.0, 58.0, -7.0], [-1.0, -60.0, -6.0], [3.0, -42.0, 23.0], [-10.0, 108.0, -45.0], [18.0, 108.0, -68.0], [-33.0, 39.0, 6.0]];
 
+/// Further targets (flexion, axial, lateral sums, degrees) the fit checks for folds besides the
+/// [`FIGURE_TARGETS`]: the roll's deepest forward bend, where the belly's swellings fold under the chest.
+const CHECKED_BENDS: [[f64; 3]; 1] = [[95.0, 0.0, 0.0]];
+
 /// Adjacent triangles turning by more than this in a checked pose (degrees) damp the swelling round
 /// them (a margin below [`crate::meshcheck::FOLD_DEGREES`]).
 const FOLD_MARGIN: f64 = 115.0;
 
 /// Rounds of damping the swelling round folds.
-const DAMPING_ROUNDS: usize = 4;
+const DAMPING_ROUNDS: usize = 8;
 
 /// Builds the corrective morphs of a skinned mesh: two per rig joint, in rig order `[flex_J0, ext_J0,
 /// flex_J1, …]`, matching [`weights`]. The mesh must be bound in the rig's rest pose on `skel`; only its
@@ -50,8 +54,8 @@ const DAMPING_ROUNDS: usize = 4;
 /// for `|x| < R` ([`REACH`] vertebrae, so neighbouring swellings overlap into one smooth field), `c_i`
 /// the area ratio of the vertex's triangles under plain skinning at that limit, capped at 1 (a
 /// compressed surface is not pushed: that is what would crumple it into a fin), and `m_i` a damping
-/// mask, 1 unless the checked poses (every rig joint at its flexion limits, the [`FIGURE_TARGETS`])
-/// fold near the vertex. The scale `s` cancels the volume change of `J` alone at the limit:
+/// mask, 1 unless the checked poses (the [`FIGURE_TARGETS`] and [`CHECKED_BENDS`]) fold or cross near
+/// the vertex. The scale `s` cancels the volume change of `J` alone at the limit:
 /// `s = −ΔV_pose / ΔV_shape`.
 pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     let nv = mesh.positions.len();
@@ -62,11 +66,13 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     let bind_normals = normals_of(&mesh.positions);
     let checked: Vec<Vec<Angles>> = FIGURE_TARGETS
         .iter()
+        .chain(&CHECKED_BENDS)
         .filter_map(|t| crate::bend::bend(rig, &rig.rest_pose(), &crate::bend::BendParams::new(rig.len(), Angles::from_array(*t))).ok().map(|r| r.joints))
         .collect();
     let posed: Vec<Vec<DAffine3>> = checked.iter().map(|p| skel.pose_world(p)).collect();
     let plain_skinned: Vec<Vec<Vec3>> = posed.iter().map(|w| torso::skin(mesh, &bind, w)).collect();
     let plain: Vec<Vec<DVec3>> = plain_skinned.iter().map(|p| normals_of(p)).collect();
+    let crossings = Crossings::new(mesh, &plain_skinned);
     let mut mask = vec![1.0; nv];
     // What does not depend on the damping mask (supports, plain skinning at each limit, its volume
     // change) is prepared once per shape; each fit only redoes the masked amplitude and the scale.
@@ -79,7 +85,7 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     for _ in 0..DAMPING_ROUNDS {
         let mut hit = vec![0.0; nv];
         let mut any = false;
-        for (((pose, world), n_plain), plain_at) in checked.iter().zip(&posed).zip(&plain).zip(&plain_skinned) {
+        for (k, (((pose, world), n_plain), plain_at)) in checked.iter().zip(&posed).zip(&plain).zip(&plain_skinned).enumerate() {
             // Only triangles with a vertex the shapes move can differ from plain skinning (whose folds
             // do not count): the others keep plain skinning's positions and normals.
             let moved = apply(&mesh.positions, &morphs, &weights(rig, pose));
@@ -100,6 +106,7 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
                 }
             }
             let n = |t: usize| if affected[t] { shaped[t] } else { n_plain[t] };
+            any |= crossings.hit(k, &(0..nv as u32).map(at).collect::<Vec<Vec3>>(), &mut hit);
             for &(a, b) in topology.adjacent_pairs() {
                 let (a, b) = (a as usize, b as usize);
                 if !(affected[a] || affected[b]) {
@@ -143,6 +150,42 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
         morphs = fits.iter().map(|f| f.morph.clone()).collect();
     }
     morphs
+}
+
+/// Triangle pairs that cross in a checked pose but neither in the bind mesh nor under plain skinning:
+/// the swelling made them meet (surfaces in near contact at rest, such as the armpit's folds), so it is
+/// damped round them as round the folds it makes.
+struct Crossings<'a> {
+    mesh: &'a TorsoMesh,
+    base: crate::meshcheck::Baseline,
+    plain: Vec<std::collections::HashSet<(u32, u32)>>,
+}
+
+impl<'a> Crossings<'a> {
+    /// The crossings of `mesh` under plain skinning in each checked pose (`plain`: its skinned positions).
+    fn new(mesh: &'a TorsoMesh, plain: &[Vec<Vec3>]) -> Crossings<'a> {
+        let base = crate::meshcheck::Baseline::new(&mesh.positions, &mesh.indices);
+        let plain = plain.iter().map(|p| base.new_intersections(p).into_iter().collect()).collect();
+        Crossings { mesh, base, plain }
+    }
+
+    /// Marks in `hit` the vertices of the pairs that cross in checked pose `k` with the morphed mesh
+    /// skinned to `posed` (positions) but not under plain skinning; whether there are any.
+    fn hit(&self, k: usize, posed: &[Vec3], hit: &mut [f64]) -> bool {
+        let mut any = false;
+        for (a, b) in self.base.new_intersections(posed) {
+            if self.plain[k].contains(&(a, b)) {
+                continue;
+            }
+            any = true;
+            for t in [a, b] {
+                for &i in &self.mesh.indices[3 * t as usize..3 * t as usize + 3] {
+                    hit[i as usize] = 1.0;
+                }
+            }
+        }
+        any
+    }
 }
 
 /// The cosine of [`FOLD_MARGIN`].
