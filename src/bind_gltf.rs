@@ -64,9 +64,10 @@ const SEAM: f64 = 1.5;
 const SEAM_LEVEL: f64 = 0.5;
 
 /// How far from the shoulder girdles' skin a character's torso skin rides the girdle's vertebra
-/// ([`bind::ride_girdles`]), metres at the rig's scale. The built-in figure's 16 cm
-/// ([`crate::asset::GIRDLE_RADIUS`]) folds the built-in figure bound as a file (12 new folds in the roll)
-/// and the MakeHuman test characters (2–3); 12 cm leaves none on any of them over the clips.
+/// ([`bind::ride_girdles`], the jump onto the girdle's vertebra), metres at the rig's scale. A 16 cm jump
+/// folded the built-in figure bound as a file (12 new folds in the roll) and the MakeHuman test
+/// characters (2–3); 12 cm leaves none on any of them over the clips. (The built-in figure itself slides
+/// its skin along the chain instead, over [`crate::asset::GIRDLE_RADIUS`]: [`bind::slide_girdles`].)
 const GIRDLE_RADIUS: f64 = 0.12;
 
 fn bad(file: &str, field: impl Into<String>, problem: impl Into<String>) -> Error {
