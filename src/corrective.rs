@@ -106,7 +106,7 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
                 }
             }
             let n = |t: usize| if affected[t] { shaped[t] } else { n_plain[t] };
-            any |= crossings.hit(k, &(0..nv as u32).map(at).collect::<Vec<Vec3>>(), &mut hit);
+            any |= crossings.hit(k, &(0..nv as u32).map(at).collect::<Vec<Vec3>>(), &affected, &mut hit);
             for &(a, b) in topology.adjacent_pairs() {
                 let (a, b) = (a as usize, b as usize);
                 if !(affected[a] || affected[b]) {
@@ -170,10 +170,11 @@ impl<'a> Crossings<'a> {
     }
 
     /// Marks in `hit` the vertices of the pairs that cross in checked pose `k` with the morphed mesh
-    /// skinned to `posed` (positions) but not under plain skinning; whether there are any.
-    fn hit(&self, k: usize, posed: &[Vec3], hit: &mut [f64]) -> bool {
+    /// skinned to `posed` (positions) but not under plain skinning; whether there are any. Only pairs
+    /// with a triangle marked in `moved` are tested: the others lie where plain skinning puts them.
+    fn hit(&self, k: usize, posed: &[Vec3], moved: &[bool], hit: &mut [f64]) -> bool {
         let mut any = false;
-        for (a, b) in self.base.new_intersections(posed) {
+        for (a, b) in self.base.new_intersections_touching(posed, moved) {
             if self.plain[k].contains(&(a, b)) {
                 continue;
             }

@@ -105,6 +105,12 @@ impl Topology {
     /// per triangle, `Some(g)` when it moves rigidly with the group `g`, e.g. one bone), which cannot
     /// come to intersect when their bind does not.
     pub fn intersections_moving(&self, positions: &[Vec3], indices: &[u32], group: Option<&[Option<u32>]>) -> Vec<(u32, u32)> {
+        self.intersections_touching(positions, indices, group, None)
+    }
+
+    /// [`Topology::intersections_moving`] restricted to the pairs with at least one triangle marked in
+    /// `touching` (per triangle; `None`: every pair), e.g. the triangles that moved since a known state.
+    pub fn intersections_touching(&self, positions: &[Vec3], indices: &[u32], group: Option<&[Option<u32>]>, touching: Option<&[bool]>) -> Vec<(u32, u32)> {
         let nt = self.tris.len();
         if nt < 2 {
             return Vec::new();
@@ -127,22 +133,40 @@ impl Topology {
         let cell = (2.0 * mean_edge).max((hi - lo).max_element() / 256.0).max(1e-9);
         let dims = ((hi - lo) / cell).floor().as_ivec3() + 1;
         let cell_of = |p: DVec3| ((p - lo) / cell).floor().as_ivec3().clamp(glam::IVec3::ZERO, dims - 1);
-        let mut grid: HashMap<(i32, i32, i32), Vec<u32>> = HashMap::new();
+        // The grid as (cell number, triangle) sorted by cell: each cell's triangles are one run.
+        let number = |c: glam::IVec3| (c.x + dims.x * (c.y + dims.y * c.z)) as u32;
+        let mut entries: Vec<(u32, u32)> = Vec::new();
         for (t, b) in boxes.iter().enumerate() {
             let (a, z) = (cell_of(b.0), cell_of(b.1));
             for x in a.x..=z.x {
                 for y in a.y..=z.y {
                     for w in a.z..=z.z {
-                        grid.entry((x, y, w)).or_default().push(t as u32);
+                        entries.push((number(glam::IVec3::new(x, y, w)), t as u32));
                     }
                 }
             }
         }
+        entries.sort_unstable();
         let mut out: Vec<(u32, u32)> = Vec::new();
-        for (key, ts) in &grid {
+        let mut ts: Vec<u32> = Vec::new();
+        for run in entries.chunk_by(|p, q| p.0 == q.0) {
+            let key = run[0].0;
+            ts.clear();
+            ts.extend(run.iter().map(|e| e.1));
+            if let Some(m) = touching
+                && !ts.iter().any(|&t| m[t as usize])
+            {
+                continue;
+            }
             for i in 0..ts.len() {
                 for j in i + 1..ts.len() {
                     let (a, b) = (ts[i].min(ts[j]) as usize, ts[i].max(ts[j]) as usize);
+                    if let Some(m) = touching
+                        && !m[a]
+                        && !m[b]
+                    {
+                        continue;
+                    }
                     let (ba, bb) = (boxes[a], boxes[b]);
                     if ba.0.cmpgt(bb.1).any() || bb.0.cmpgt(ba.1).any() {
                         continue;
@@ -158,8 +182,7 @@ impl Topology {
                         continue;
                     }
                     // Each pair is tested once: in the cell holding the low corner of the boxes' overlap.
-                    let c = cell_of(ba.0.max(bb.0));
-                    if (c.x, c.y, c.z) != *key {
+                    if number(cell_of(ba.0.max(bb.0))) != key {
                         continue;
                     }
                     if triangles_intersect(&corner(a), &corner(b)) {
@@ -231,6 +254,15 @@ impl Baseline {
     /// The new intersecting pairs of `positions` (triangle numbers).
     pub fn new_intersections(&self, positions: &[Vec3]) -> Vec<(u32, u32)> {
         self.topology.intersections_moving(positions, &self.indices, self.rigid.as_deref()).into_iter().filter(|p| !self.intersecting.contains(p)).collect()
+    }
+
+    /// [`Baseline::new_intersections`] among the pairs with at least one triangle marked in `touching`.
+    pub fn new_intersections_touching(&self, positions: &[Vec3], touching: &[bool]) -> Vec<(u32, u32)> {
+        self.topology
+            .intersections_touching(positions, &self.indices, self.rigid.as_deref(), Some(touching))
+            .into_iter()
+            .filter(|p| !self.intersecting.contains(p))
+            .collect()
     }
 }
 
