@@ -63,72 +63,32 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     let bind = skel.pose_world(&rig.rest_pose());
     let topology = topology_cached(&mesh.positions, &mesh.indices);
     let normals_of = |p: &[Vec3]| crate::meshcheck::face_normals(p, &mesh.indices);
-    let bind_normals = normals_of(&mesh.positions);
     let checked: Vec<Vec<Angles>> = FIGURE_TARGETS
         .iter()
         .chain(&CHECKED_BENDS)
         .filter_map(|t| crate::bend::bend(rig, &rig.rest_pose(), &crate::bend::BendParams::new(rig.len(), Angles::from_array(*t))).ok().map(|r| r.joints))
         .collect();
-    let posed: Vec<Vec<DAffine3>> = checked.iter().map(|p| skel.pose_world(p)).collect();
-    let plain_skinned: Vec<Vec<Vec3>> = posed.iter().map(|w| torso::skin(mesh, &bind, w)).collect();
-    let plain: Vec<Vec<DVec3>> = plain_skinned.iter().map(|p| normals_of(p)).collect();
-    let crossings = Crossings::new(mesh, &plain_skinned);
     let mut mask = vec![1.0; nv];
     // What does not depend on the damping mask (supports, plain skinning at each limit, its volume
     // change) is prepared once per shape; each fit only redoes the masked amplitude and the scale.
     let fitting = Fitting::new(rig, skel, mesh, &neighbours);
     let prepared: Vec<Prepared> = (0..rig.len()).into_par_iter().flat_map_iter(|j| fitting.prepare(j)).collect();
+    let reachable = reachable_triangles(mesh, &prepared);
+    let bind_crossings = topology.intersections_touching(&mesh.positions, &mesh.indices, None, Some(&reachable));
+    let check = Check { rig, mesh, topology: &topology, bind_normals: &normals_of(&mesh.positions), reachable: &reachable, bind_crossings };
+    let mut poses: Vec<CheckedPose> = checked.into_par_iter().map(|pose| CheckedPose::new(&check, skel, &bind, pose)).collect();
     let mut fits: Vec<Fit> = prepared.par_iter().map(|p| fitting.shape(p, &mask)).collect();
     let mut morphs: Vec<Morph> = fits.iter().map(|f| f.morph.clone()).collect();
-    let mut affected = vec![false; mesh.indices.len() / 3];
-    let (mut changed, mut skinned, mut shaped) = (vec![false; nv], vec![Vec3::ZERO; nv], vec![DVec3::ZERO; affected.len()]);
     for _ in 0..DAMPING_ROUNDS {
+        // The checked poses are independent: each marks the vertices round what it finds.
+        let found: Vec<Vec<bool>> = poses.par_iter_mut().map(|p| p.defects(&check, &morphs)).collect();
         let mut hit = vec![0.0; nv];
         let mut any = false;
-        for (k, (((pose, world), n_plain), plain_at)) in checked.iter().zip(&posed).zip(&plain).zip(&plain_skinned).enumerate() {
-            // Only triangles with a vertex the shapes move can differ from plain skinning (whose folds
-            // do not count): the others keep plain skinning's positions and normals.
-            let moved = apply(&mesh.positions, &morphs, &weights(rig, pose));
-            let skinning: Vec<DAffine3> = bind.iter().zip(world).map(|(b, p)| *p * b.inverse()).collect();
-            // `skinned` and `shaped` hold the positions and normals where `changed` / `affected` say.
-            for (i, (m, p)) in moved.iter().zip(&mesh.positions).enumerate() {
-                changed[i] = m.to_array().map(f32::to_bits) != p.to_array().map(f32::to_bits);
-                if changed[i] {
-                    skinned[i] = skin_vertex(mesh, *m, i, &skinning);
-                }
-            }
-            let at = |i: u32| if changed[i as usize] { skinned[i as usize] } else { plain_at[i as usize] };
-            for (t, tri) in mesh.indices.chunks_exact(3).enumerate() {
-                affected[t] = tri.iter().any(|&i| changed[i as usize]);
-                if affected[t] {
-                    let [a, b, c] = [tri[0], tri[1], tri[2]].map(|i| at(i).as_dvec3());
-                    shaped[t] = (b - a).cross(c - a).normalize_or_zero();
-                }
-            }
-            let n = |t: usize| if affected[t] { shaped[t] } else { n_plain[t] };
-            any |= crossings.hit(k, &(0..nv as u32).map(at).collect::<Vec<Vec3>>(), &affected, &mut hit);
-            for &(a, b) in topology.adjacent_pairs() {
-                let (a, b) = (a as usize, b as usize);
-                if !(affected[a] || affected[b]) {
-                    continue;
-                }
-                let (na, nb) = (n(a), n(b));
-                // Below the margin's cosine (with room for rounding) the angle cannot pass it.
-                if na.dot(nb) > FOLD_MARGIN_COS + 1e-6 {
-                    continue;
-                }
-                let d = crate::meshcheck::dihedral(na, nb);
-                // Only folds the shapes make (or deepen), not those of the bind mesh or of plain skinning.
-                if d > FOLD_MARGIN
-                    && d > crate::meshcheck::dihedral(bind_normals[a], bind_normals[b]) + 1.0
-                    && d > crate::meshcheck::dihedral(n_plain[a], n_plain[b]) + 1.0
-                {
+        for f in &found {
+            for (h, &f) in hit.iter_mut().zip(f) {
+                if f {
+                    *h = 1.0;
                     any = true;
-                    for t in [a, b] {
-                        for &i in &mesh.indices[3 * t..3 * t + 3] {
-                            hit[i as usize] = 1.0;
-                        }
-                    }
                 }
             }
         }
@@ -152,40 +112,138 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     morphs
 }
 
-/// Triangle pairs that cross in a checked pose but neither in the bind mesh nor under plain skinning:
-/// the swelling made them meet (surfaces in near contact at rest, such as the armpit's folds), so it is
-/// damped round them as round the folds it makes.
-struct Crossings<'a> {
+/// What every checked pose of one fit shares.
+struct Check<'a> {
+    rig: &'a Rig,
     mesh: &'a TorsoMesh,
-    base: crate::meshcheck::Baseline,
-    plain: Vec<std::collections::HashSet<(u32, u32)>>,
+    topology: &'a crate::meshcheck::Topology,
+    bind_normals: &'a [DVec3],
+    /// Per triangle, whether one of the shapes can move one of its vertices: only those triangles can
+    /// lie elsewhere than plain skinning puts them.
+    reachable: &'a [bool],
+    /// The pairs with a reachable triangle that cross in the bind mesh.
+    bind_crossings: Vec<(u32, u32)>,
 }
 
-impl<'a> Crossings<'a> {
-    /// The crossings of `mesh` under plain skinning in each checked pose (`plain`: its skinned positions).
-    fn new(mesh: &'a TorsoMesh, plain: &[Vec<Vec3>]) -> Crossings<'a> {
-        let base = crate::meshcheck::Baseline::new(&mesh.positions, &mesh.indices);
-        let plain = plain.iter().map(|p| base.new_intersections(p).into_iter().collect()).collect();
-        Crossings { mesh, base, plain }
+/// The triangles with a vertex that one of the `prepared` shapes moves.
+fn reachable_triangles(mesh: &TorsoMesh, prepared: &[Prepared]) -> Vec<bool> {
+    let mut reach = vec![false; mesh.positions.len()];
+    for i in prepared.iter().flat_map(|p| &p.indices) {
+        reach[*i as usize] = true;
+    }
+    mesh.indices.chunks_exact(3).map(|t| t.iter().any(|&i| reach[i as usize])).collect()
+}
+
+/// Triangle pairs (triangle numbers, `a < b`).
+type Pairs = Vec<(u32, u32)>;
+
+/// One pose the fit checks for the folds and crossings its shapes make: plain skinning there, and
+/// what the last check found.
+struct CheckedPose {
+    angles: Vec<Angles>,
+    skinning: Vec<DAffine3>,
+    plain: Vec<Vec3>,
+    plain_normals: Vec<DVec3>,
+    /// The triangle pairs that cross at bind or under plain skinning, among those with a reachable
+    /// triangle (the shapes did not make them).
+    known: std::collections::HashSet<(u32, u32)>,
+    /// The grid of plain skinning, where only reachable triangles move.
+    grid: crate::meshcheck::PinnedGrid,
+    /// The positions of the last check and the crossing pairs found there (not known): a later check
+    /// retests only the pairs with a triangle that moved since, as a pair's crossing depends only on
+    /// its six corners.
+    last: Option<(Vec<Vec3>, Pairs)>,
+}
+
+impl CheckedPose {
+    fn new(check: &Check, skel: &Skeleton, bind: &[DAffine3], angles: Vec<Angles>) -> CheckedPose {
+        let world = skel.pose_world(&angles);
+        let plain = torso::skin(check.mesh, bind, &world);
+        let skinning = bind.iter().zip(&world).map(|(b, p)| *p * b.inverse()).collect();
+        let indices = &check.mesh.indices;
+        let mut grid = crate::meshcheck::PinnedGrid::new(&plain, indices, check.reachable);
+        let crossing = grid.intersections_touching(check.topology, &plain, indices, check.reachable);
+        let known = check.bind_crossings.iter().copied().chain(crossing).collect();
+        let plain_normals = crate::meshcheck::face_normals(&plain, indices);
+        CheckedPose { angles, skinning, plain, plain_normals, known, grid, last: None }
     }
 
-    /// Marks in `hit` the vertices of the pairs that cross in checked pose `k` with the morphed mesh
-    /// skinned to `posed` (positions) but not under plain skinning; whether there are any. Only pairs
-    /// with a triangle marked in `moved` are tested: the others lie where plain skinning puts them.
-    fn hit(&self, k: usize, posed: &[Vec3], moved: &[bool], hit: &mut [f64]) -> bool {
-        let mut any = false;
-        for (a, b) in self.base.new_intersections_touching(posed, moved) {
-            if self.plain[k].contains(&(a, b)) {
+    /// Per vertex, whether it belongs to a pair of triangles that the `morphs` fold (adjacent, beyond
+    /// [`FOLD_MARGIN`] and more than at bind or under plain skinning) or make cross in this pose.
+    fn defects(&mut self, check: &Check, morphs: &[Morph]) -> Vec<bool> {
+        let mesh = check.mesh;
+        let nv = mesh.positions.len();
+        let mut hit = vec![false; nv];
+        // Only triangles with a vertex the shapes move can differ from plain skinning (whose folds
+        // do not count): the others keep plain skinning's positions and normals.
+        let moved = apply(&mesh.positions, morphs, &weights(check.rig, &self.angles));
+        let changed: Vec<bool> = moved.iter().zip(&mesh.positions).map(|(m, p)| m.to_array().map(f32::to_bits) != p.to_array().map(f32::to_bits)).collect();
+        let posed: Vec<Vec3> = (0..nv).map(|i| if changed[i] { skin_vertex(mesh, moved[i], i, &self.skinning) } else { self.plain[i] }).collect();
+        let affected: Vec<bool> = mesh.indices.chunks_exact(3).map(|t| t.iter().any(|&i| changed[i as usize])).collect();
+        let shaped: Vec<DVec3> = mesh
+            .indices
+            .chunks_exact(3)
+            .zip(&affected)
+            .map(|(t, &a)| {
+                if !a {
+                    return DVec3::ZERO;
+                }
+                let [a, b, c] = [t[0], t[1], t[2]].map(|i| posed[i as usize].as_dvec3());
+                (b - a).cross(c - a).normalize_or_zero()
+            })
+            .collect();
+        let mut mark = |t: usize| {
+            for &i in &mesh.indices[3 * t..3 * t + 3] {
+                hit[i as usize] = true;
+            }
+        };
+        for (a, b) in self.crossings(check, &posed, &affected) {
+            mark(a as usize);
+            mark(b as usize);
+        }
+        let n = |t: usize| if affected[t] { shaped[t] } else { self.plain_normals[t] };
+        for &(a, b) in check.topology.adjacent_pairs() {
+            let (a, b) = (a as usize, b as usize);
+            if !(affected[a] || affected[b]) {
                 continue;
             }
-            any = true;
-            for t in [a, b] {
-                for &i in &self.mesh.indices[3 * t as usize..3 * t as usize + 3] {
-                    hit[i as usize] = 1.0;
-                }
+            let (na, nb) = (n(a), n(b));
+            // Below the margin's cosine (with room for rounding) the angle cannot pass it.
+            if na.dot(nb) > FOLD_MARGIN_COS + 1e-6 {
+                continue;
+            }
+            let d = crate::meshcheck::dihedral(na, nb);
+            // Only folds the shapes make (or deepen), not those of the bind mesh or of plain skinning.
+            let (bn, pn) = (check.bind_normals, &self.plain_normals);
+            if d > FOLD_MARGIN && d > crate::meshcheck::dihedral(bn[a], bn[b]) + 1.0 && d > crate::meshcheck::dihedral(pn[a], pn[b]) + 1.0 {
+                mark(a);
+                mark(b);
             }
         }
-        any
+        hit
+    }
+
+    /// The pairs that cross at `posed` but are not known, testing on the first check only the pairs
+    /// with a triangle marked in `moved` (the others lie where plain skinning puts them), and later
+    /// only those with a triangle whose corners moved since the last check.
+    fn crossings(&mut self, check: &Check, posed: &[Vec3], moved: &[bool]) -> Vec<(u32, u32)> {
+        let indices = &check.mesh.indices;
+        let (grid, known) = (&mut self.grid, &self.known);
+        let mut found = |touching: &[bool]| -> Vec<(u32, u32)> {
+            let pairs = grid.intersections_touching(check.topology, posed, indices, touching);
+            pairs.into_iter().filter(|p| !known.contains(p)).collect()
+        };
+        let pairs = match self.last.take() {
+            None => found(moved),
+            Some((before, pairs)) => {
+                let bits = |p: &Vec3| p.to_array().map(f32::to_bits);
+                let stirred: Vec<bool> = indices.chunks_exact(3).map(|t| t.iter().any(|&i| bits(&posed[i as usize]) != bits(&before[i as usize]))).collect();
+                let kept = pairs.into_iter().filter(|&(a, b)| !stirred[a as usize] && !stirred[b as usize]);
+                kept.chain(found(&stirred)).collect()
+            }
+        };
+        self.last = Some((posed.to_vec(), pairs.clone()));
+        pairs
     }
 }
 

@@ -95,7 +95,7 @@ impl Topology {
     }
 
     /// Every pair of triangles (triangle numbers, `a < b`) that share no (welded) vertex and intersect,
-    /// found with a uniform grid of cells about twice the mean edge length. Touching in a single point
+    /// found with a uniform grid of cells about four times the mean edge length. Touching in a single point
     /// or lying in one plane counts only if an edge pierces the other triangle's interior.
     pub fn intersections(&self, positions: &[Vec3], indices: &[u32]) -> Vec<(u32, u32)> {
         self.intersections_moving(positions, indices, None)
@@ -111,42 +111,35 @@ impl Topology {
     /// [`Topology::intersections_moving`] restricted to the pairs with at least one triangle marked in
     /// `touching` (per triangle; `None`: every pair), e.g. the triangles that moved since a known state.
     pub fn intersections_touching(&self, positions: &[Vec3], indices: &[u32], group: Option<&[Option<u32>]>, touching: Option<&[bool]>) -> Vec<(u32, u32)> {
-        let nt = self.tris.len();
-        if nt < 2 {
+        if self.tris.len() < 2 {
             return Vec::new();
         }
-        let corner = |t: usize| -> [DVec3; 3] { [0, 1, 2].map(|k| positions[indices[3 * t + k] as usize].as_dvec3()) };
-        let boxes: Vec<(DVec3, DVec3)> = (0..nt)
-            .map(|t| {
-                let c = corner(t);
-                (c[0].min(c[1]).min(c[2]), c[0].max(c[1]).max(c[2]))
-            })
-            .collect();
-        let (lo, hi) = boxes.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(l, h), b| (l.min(b.0), h.max(b.1)));
-        let mean_edge = (0..nt)
-            .map(|t| {
-                let c = corner(t);
-                (c[1] - c[0]).length() + (c[2] - c[1]).length() + (c[0] - c[2]).length()
-            })
-            .sum::<f64>()
-            / (3 * nt) as f64;
-        let cell = (2.0 * mean_edge).max((hi - lo).max_element() / 256.0).max(1e-9);
-        let dims = ((hi - lo) / cell).floor().as_ivec3() + 1;
-        let cell_of = |p: DVec3| ((p - lo) / cell).floor().as_ivec3().clamp(glam::IVec3::ZERO, dims - 1);
-        // The grid as (cell number, triangle) sorted by cell: each cell's triangles are one run.
-        let number = |c: glam::IVec3| (c.x + dims.x * (c.y + dims.y * c.z)) as u32;
+        let boxes: Vec<Aabb> = (0..self.tris.len()).map(|t| aabb(&corners(positions, indices, t))).collect();
+        let grid = Grid::new(positions, indices, &boxes);
+        // With `touching`, only the cells a marked triangle covers can hold a pair to test.
+        let marked = touching.map(|m| grid.marked(boxes.iter().zip(m).filter(|(_, m)| **m).map(|(b, _)| b)));
         let mut entries: Vec<(u32, u32)> = Vec::new();
         for (t, b) in boxes.iter().enumerate() {
-            let (a, z) = (cell_of(b.0), cell_of(b.1));
-            for x in a.x..=z.x {
-                for y in a.y..=z.y {
-                    for w in a.z..=z.z {
-                        entries.push((number(glam::IVec3::new(x, y, w)), t as u32));
-                    }
-                }
-            }
+            entries.extend(grid.cells(b).filter(|&c| marked.as_ref().is_none_or(|m| is_marked(m, c))).map(|c| (c, t as u32)));
         }
         entries.sort_unstable();
+        self.crossing_pairs(&grid, entries, &boxes, positions, indices, group, touching)
+    }
+
+    /// The intersecting pairs among the grid `entries` (cell, triangle; sorted), each tested once: in the cell
+    /// holding the low corner of the boxes' overlap. Pairs within one rigid `group`, sharing a vertex or
+    /// with no triangle marked in `touching` are skipped.
+    #[allow(clippy::too_many_arguments)]
+    fn crossing_pairs(
+        &self,
+        grid: &Grid,
+        entries: Vec<(u32, u32)>,
+        boxes: &[Aabb],
+        positions: &[Vec3],
+        indices: &[u32],
+        group: Option<&[Option<u32>]>,
+        touching: Option<&[bool]>,
+    ) -> Vec<(u32, u32)> {
         let mut out: Vec<(u32, u32)> = Vec::new();
         let mut ts: Vec<u32> = Vec::new();
         for run in entries.chunk_by(|p, q| p.0 == q.0) {
@@ -158,8 +151,18 @@ impl Topology {
             {
                 continue;
             }
+            // Sweep along x in a crowded cell: one can hold hundreds of small triangles (the face), and
+            // only the pairs whose x ranges overlap need the tests below.
+            let sweep = ts.len() > 32;
+            if sweep {
+                ts.sort_unstable_by(|&p, &q| boxes[p as usize].0.x.total_cmp(&boxes[q as usize].0.x).then(p.cmp(&q)));
+            }
             for i in 0..ts.len() {
+                let end_x = boxes[ts[i] as usize].1.x;
                 for j in i + 1..ts.len() {
+                    if sweep && boxes[ts[j] as usize].0.x > end_x {
+                        break;
+                    }
                     let (a, b) = (ts[i].min(ts[j]) as usize, ts[i].max(ts[j]) as usize);
                     if let Some(m) = touching
                         && !m[a]
@@ -181,11 +184,11 @@ impl Topology {
                     if ta.iter().any(|v| tb.contains(v)) {
                         continue;
                     }
-                    // Each pair is tested once: in the cell holding the low corner of the boxes' overlap.
-                    if number(cell_of(ba.0.max(bb.0))) != key {
+                    // Cells are monotone in the point, so the overlap's low cell is the larger low cell.
+                    if grid.number(grid.cell_of(ba.0).max(grid.cell_of(bb.0))) != key {
                         continue;
                     }
-                    if triangles_intersect(&corner(a), &corner(b)) {
+                    if triangles_intersect(&corners(positions, indices, a), &corners(positions, indices, b)) {
                         out.push((a as u32, b as u32));
                     }
                 }
@@ -193,6 +196,124 @@ impl Topology {
         }
         out.sort_unstable();
         out
+    }
+}
+
+/// A triangle's bounding box (low and high corner).
+type Aabb = (DVec3, DVec3);
+
+/// The corners of triangle `t`.
+fn corners(positions: &[Vec3], indices: &[u32], t: usize) -> [DVec3; 3] {
+    [0, 1, 2].map(|k| positions[indices[3 * t + k] as usize].as_dvec3())
+}
+
+fn aabb(c: &[DVec3; 3]) -> Aabb {
+    (c[0].min(c[1]).min(c[2]), c[0].max(c[1]).max(c[2]))
+}
+
+/// Whether cell `c` is set in a bit set of cells.
+fn is_marked(bits: &[u64], c: u32) -> bool {
+    bits[c as usize / 64] >> (c % 64) & 1 == 1
+}
+
+/// A uniform grid of cubic cells over a mesh's bounding box, about four mean edges long (at most
+/// 256 cells along the longest side); points outside fall into the border cells. Which pairs
+/// intersect does not depend on the grid, only how fast they are found.
+struct Grid {
+    lo: DVec3,
+    cell: f64,
+    dims: glam::IVec3,
+}
+
+impl Grid {
+    fn new(positions: &[Vec3], indices: &[u32], boxes: &[Aabb]) -> Grid {
+        let (lo, hi) = boxes.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(l, h), b| (l.min(b.0), h.max(b.1)));
+        let mean_edge = (0..boxes.len())
+            .map(|t| {
+                let c = corners(positions, indices, t);
+                (c[1] - c[0]).length() + (c[2] - c[1]).length() + (c[0] - c[2]).length()
+            })
+            .sum::<f64>()
+            / (3 * boxes.len()) as f64;
+        let cell = (4.0 * mean_edge).max((hi - lo).max_element() / 256.0).max(1e-9);
+        Grid { lo, cell, dims: ((hi - lo) / cell).floor().as_ivec3() + 1 }
+    }
+
+    fn cell_of(&self, p: DVec3) -> glam::IVec3 {
+        ((p - self.lo) / self.cell).floor().as_ivec3().clamp(glam::IVec3::ZERO, self.dims - 1)
+    }
+
+    fn number(&self, c: glam::IVec3) -> u32 {
+        (c.x + self.dims.x * (c.y + self.dims.y * c.z)) as u32
+    }
+
+    /// The numbers of the cells box `b` covers.
+    fn cells(&self, b: &Aabb) -> impl Iterator<Item = u32> + use<'_> {
+        let (a, z) = (self.cell_of(b.0), self.cell_of(b.1));
+        (a.z..=z.z).flat_map(move |w| (a.y..=z.y).flat_map(move |y| (a.x..=z.x).map(move |x| self.number(glam::IVec3::new(x, y, w)))))
+    }
+
+    /// The cells the `boxes` cover, as a bit set.
+    fn marked<'b>(&self, boxes: impl Iterator<Item = &'b Aabb>) -> Vec<u64> {
+        let mut bits = vec![0u64; (self.dims.x * self.dims.y * self.dims.z) as usize / 64 + 1];
+        for c in boxes.flat_map(|b| self.cells(b)) {
+            bits[c as usize / 64] |= 1 << (c % 64);
+        }
+        bits
+    }
+}
+
+/// Intersection tests of a mesh whose triangles stay where they are except the `free` ones, e.g. a
+/// pose's plain skinning where only the triangles some shape moves can change: the fixed triangles'
+/// boxes and grid cells are found once.
+pub struct PinnedGrid {
+    grid: Grid,
+    boxes: Vec<Aabb>,
+    free: Vec<u32>,
+    /// (cell, triangle) of every triangle that is not free, sorted.
+    pinned: Vec<(u32, u32)>,
+}
+
+impl PinnedGrid {
+    /// The grid of the mesh at `positions`, whose triangles marked in `free` may move later.
+    pub fn new(positions: &[Vec3], indices: &[u32], free: &[bool]) -> PinnedGrid {
+        let boxes: Vec<Aabb> = (0..indices.len() / 3).map(|t| aabb(&corners(positions, indices, t))).collect();
+        let grid = Grid::new(positions, indices, &boxes);
+        let mut pinned: Vec<(u32, u32)> = Vec::new();
+        for (t, b) in boxes.iter().enumerate().filter(|(t, _)| !free[*t]) {
+            pinned.extend(grid.cells(b).map(|c| (c, t as u32)));
+        }
+        pinned.sort_unstable();
+        let free = (0..free.len() as u32).filter(|&t| free[t as usize]).collect();
+        PinnedGrid { grid, boxes, free, pinned }
+    }
+
+    /// [`Topology::intersections_touching`] of the mesh at `positions`, where the triangles that are
+    /// not free must lie where they were given to [`PinnedGrid::new`] and those marked in `touching`
+    /// must be free: the same pairs, found without revisiting the fixed triangles.
+    pub fn intersections_touching(&mut self, topology: &Topology, positions: &[Vec3], indices: &[u32], touching: &[bool]) -> Vec<(u32, u32)> {
+        for &t in &self.free {
+            self.boxes[t as usize] = aabb(&corners(positions, indices, t as usize));
+        }
+        let boxes = &self.boxes;
+        debug_assert!(touching.iter().enumerate().all(|(t, m)| !m || self.free.binary_search(&(t as u32)).is_ok()), "a touching triangle is pinned");
+        let marked = self.grid.marked(self.free.iter().filter(|&&t| touching[t as usize]).map(|&t| &boxes[t as usize]));
+        let mut moving: Vec<(u32, u32)> = Vec::new();
+        for &t in &self.free {
+            moving.extend(self.grid.cells(&boxes[t as usize]).filter(|&c| is_marked(&marked, c)).map(|c| (c, t)));
+        }
+        moving.sort_unstable();
+        // Merge with the pinned entries in the marked cells, already sorted.
+        let mut entries: Vec<(u32, u32)> = Vec::with_capacity(moving.len() * 2);
+        let mut pinned = self.pinned.iter().copied().filter(|e| is_marked(&marked, e.0)).peekable();
+        for m in moving {
+            while let Some(p) = pinned.next_if(|p| *p < m) {
+                entries.push(p);
+            }
+            entries.push(m);
+        }
+        entries.extend(pinned);
+        topology.crossing_pairs(&self.grid, entries, boxes, positions, indices, None, Some(touching))
     }
 }
 
@@ -254,15 +375,6 @@ impl Baseline {
     /// The new intersecting pairs of `positions` (triangle numbers).
     pub fn new_intersections(&self, positions: &[Vec3]) -> Vec<(u32, u32)> {
         self.topology.intersections_moving(positions, &self.indices, self.rigid.as_deref()).into_iter().filter(|p| !self.intersecting.contains(p)).collect()
-    }
-
-    /// [`Baseline::new_intersections`] among the pairs with at least one triangle marked in `touching`.
-    pub fn new_intersections_touching(&self, positions: &[Vec3], touching: &[bool]) -> Vec<(u32, u32)> {
-        self.topology
-            .intersections_touching(positions, &self.indices, self.rigid.as_deref(), Some(touching))
-            .into_iter()
-            .filter(|p| !self.intersecting.contains(p))
-            .collect()
     }
 }
 
@@ -383,7 +495,22 @@ pub fn face_normals(positions: &[Vec3], indices: &[u32]) -> Vec<DVec3> {
 /// Whether two triangles intersect: some edge of one crosses the other (for triangles not in one plane,
 /// the segment where they meet ends on edges, so this finds every crossing).
 pub fn triangles_intersect(a: &[DVec3; 3], b: &[DVec3; 3]) -> bool {
+    // Each triangle lying clearly on one side of the other's plane (beyond rounding) cannot be crossed
+    // by or cross it: Möller's early rejection, which spares most close pairs the six segment tests.
+    if one_side(a, b) || one_side(b, a) {
+        return false;
+    }
     (0..3).any(|k| segment_hits_triangle(a[k], a[(k + 1) % 3], b)) || (0..3).any(|k| segment_hits_triangle(b[k], b[(k + 1) % 3], a))
+}
+
+/// Whether the corners of `b` lie strictly on one side of the plane of `a`, by more than a rounding
+/// margin (1e-9 of the triangles' size).
+fn one_side(a: &[DVec3; 3], b: &[DVec3; 3]) -> bool {
+    let n = (a[1] - a[0]).cross(a[2] - a[0]);
+    let d = b.map(|p| n.dot(p - a[0]));
+    let size = b.iter().chain(a).map(|p| (*p - a[0]).length()).fold(0.0, f64::max);
+    let eps = 1e-9 * n.length() * size;
+    d.iter().all(|&x| x > eps) || d.iter().all(|&x| x < -eps)
 }
 
 /// Whether the segment `p–q` crosses the triangle `t` (Möller–Trumbore, parameters strictly inside).
@@ -460,6 +587,35 @@ mod tests {
         assert!(q.intersections >= 4, "{q:?}");
         assert_eq!(q.folds, 0, "moving a whole cube folds nothing");
         assert!(base.new_intersections(&pos).iter().all(|&(a, b)| a < 12 && b >= 12));
+    }
+
+    #[test]
+    fn a_pinned_grid_finds_the_pairs_of_the_full_test() {
+        // Ten cubes of subdivided faces in a row; the even ones stay, the odd ones are free and move
+        // through their neighbours step by step. Every step, the pinned grid must find exactly the pairs
+        // the full test finds among those with a free triangle marked.
+        let (p, idx) = cube();
+        let (mut pos, mut all) = (Vec::new(), Vec::new());
+        for c in 0..10u32 {
+            pos.extend(p.iter().map(|v| *v * 0.9 + Vec3::new(c as f32, 0.0, 0.0)));
+            all.extend(idx.iter().map(|i| i + 8 * c));
+        }
+        let topology = Topology::new(&pos, &all);
+        let free: Vec<bool> = (0..all.len() / 3).map(|t| (t / 12) % 2 == 1).collect();
+        let mut grid = PinnedGrid::new(&pos, &all, &free);
+        let mut found = 0;
+        for step in 0..12 {
+            for (i, v) in pos.iter_mut().enumerate() {
+                if (i / 8) % 2 == 1 {
+                    *v += Vec3::new(0.07, 0.01 * (i % 3) as f32, -0.005 * step as f32);
+                }
+            }
+            let touching: Vec<bool> = free.iter().enumerate().map(|(t, f)| *f && (t + step) % 3 != 0).collect();
+            let want = topology.intersections_touching(&pos, &all, None, Some(&touching));
+            assert_eq!(grid.intersections_touching(&topology, &pos, &all, &touching), want, "step {step}");
+            found += want.len();
+        }
+        assert!(found > 20, "the cubes should cross: {found} pairs");
     }
 
     #[test]
