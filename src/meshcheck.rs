@@ -142,60 +142,91 @@ impl Topology {
     ) -> Vec<(u32, u32)> {
         let mut out: Vec<(u32, u32)> = Vec::new();
         let mut ts: Vec<u32> = Vec::new();
+        let low: Vec<glam::IVec3> = boxes.iter().map(|b| grid.cell_of(b.0)).collect();
+        let cell = CellTest { topology: self, grid, boxes, low: &low, positions, indices, group, touching };
         for run in entries.chunk_by(|p, q| p.0 == q.0) {
-            let key = run[0].0;
             ts.clear();
             ts.extend(run.iter().map(|e| e.1));
-            if let Some(m) = touching
-                && !ts.iter().any(|&t| m[t as usize])
-            {
-                continue;
-            }
-            // Sweep along x in a crowded cell: one can hold hundreds of small triangles (the face), and
-            // only the pairs whose x ranges overlap need the tests below.
-            let sweep = ts.len() > 32;
-            if sweep {
-                ts.sort_unstable_by(|&p, &q| boxes[p as usize].0.x.total_cmp(&boxes[q as usize].0.x).then(p.cmp(&q)));
-            }
-            for i in 0..ts.len() {
-                let end_x = boxes[ts[i] as usize].1.x;
-                for j in i + 1..ts.len() {
-                    if sweep && boxes[ts[j] as usize].0.x > end_x {
-                        break;
-                    }
-                    let (a, b) = (ts[i].min(ts[j]) as usize, ts[i].max(ts[j]) as usize);
-                    if let Some(m) = touching
-                        && !m[a]
-                        && !m[b]
-                    {
-                        continue;
-                    }
-                    let (ba, bb) = (boxes[a], boxes[b]);
-                    if ba.0.cmpgt(bb.1).any() || bb.0.cmpgt(ba.1).any() {
-                        continue;
-                    }
-                    if let Some(g) = group
-                        && g[a].is_some()
-                        && g[a] == g[b]
-                    {
-                        continue;
-                    }
-                    let (ta, tb) = (self.tris[a], self.tris[b]);
-                    if ta.iter().any(|v| tb.contains(v)) {
-                        continue;
-                    }
-                    // Cells are monotone in the point, so the overlap's low cell is the larger low cell.
-                    if grid.number(grid.cell_of(ba.0).max(grid.cell_of(bb.0))) != key {
-                        continue;
-                    }
-                    if triangles_intersect(&corners(positions, indices, a), &corners(positions, indices, b)) {
-                        out.push((a as u32, b as u32));
-                    }
-                }
-            }
+            cell.pairs(run[0].0, &mut ts, &mut out);
         }
         out.sort_unstable();
         out
+    }
+
+    /// Whether triangles `a < b`, found together in grid cell `key`, intersect and this cell is where
+    /// the pair is tested (the one holding the low corner of the boxes' overlap); pairs sharing a
+    /// vertex are not tested. `low` holds each box's low cell.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn pair_crosses(&self, grid: &Grid, key: u32, (boxes, low): (&[Aabb], &[glam::IVec3]), positions: &[Vec3], indices: &[u32], a: usize, b: usize) -> bool {
+        let (ba, bb) = (boxes[a], boxes[b]);
+        if ba.0.cmpgt(bb.1).any() || bb.0.cmpgt(ba.1).any() {
+            return false;
+        }
+        let (ta, tb) = (self.tris[a], self.tris[b]);
+        if ta.iter().any(|v| tb.contains(v)) {
+            return false;
+        }
+        // Cells are monotone in the point, so the overlap's low cell is the larger low cell.
+        if grid.number(low[a].max(low[b])) != key {
+            return false;
+        }
+        triangles_intersect(&corners(positions, indices, a), &corners(positions, indices, b))
+    }
+}
+
+/// The pair tests of one grid cell (see [`Topology::intersections_touching`]).
+struct CellTest<'a> {
+    topology: &'a Topology,
+    grid: &'a Grid,
+    boxes: &'a [Aabb],
+    /// The cell of each box's low corner.
+    low: &'a [glam::IVec3],
+    positions: &'a [Vec3],
+    indices: &'a [u32],
+    group: Option<&'a [Option<u32>]>,
+    touching: Option<&'a [bool]>,
+}
+
+impl CellTest<'_> {
+    /// Adds to `out` the intersecting pairs among the triangles `ts` of cell `key` that are tested there.
+    fn pairs(&self, key: u32, ts: &mut [u32], out: &mut Vec<(u32, u32)>) {
+        let boxes = self.boxes;
+        if let Some(m) = self.touching
+            && !ts.iter().any(|&t| m[t as usize])
+        {
+            return;
+        }
+        // Sweep along x in a crowded cell: one can hold hundreds of small triangles (the face), and
+        // only the pairs whose x ranges overlap need the tests below.
+        let sweep = ts.len() > 32;
+        if sweep {
+            ts.sort_unstable_by(|&p, &q| boxes[p as usize].0.x.total_cmp(&boxes[q as usize].0.x).then(p.cmp(&q)));
+        }
+        for i in 0..ts.len() {
+            let end_x = boxes[ts[i] as usize].1.x;
+            for j in i + 1..ts.len() {
+                if sweep && boxes[ts[j] as usize].0.x > end_x {
+                    break;
+                }
+                let (a, b) = (ts[i].min(ts[j]) as usize, ts[i].max(ts[j]) as usize);
+                if let Some(m) = self.touching
+                    && !m[a]
+                    && !m[b]
+                {
+                    continue;
+                }
+                if let Some(g) = self.group
+                    && g[a].is_some()
+                    && g[a] == g[b]
+                {
+                    continue;
+                }
+                if self.topology.pair_crosses(self.grid, key, (boxes, self.low), self.positions, self.indices, a, b) {
+                    out.push((a as u32, b as u32));
+                }
+            }
+        }
     }
 }
 
@@ -240,7 +271,13 @@ impl Grid {
     }
 
     fn cell_of(&self, p: DVec3) -> glam::IVec3 {
-        ((p - self.lo) / self.cell).floor().as_ivec3().clamp(glam::IVec3::ZERO, self.dims - 1)
+        // `floor` without the libm call (targets without SSE4.1 have no rounding instruction).
+        let floor = |x: f64| {
+            let i = x as i32;
+            if f64::from(i) > x { i.saturating_sub(1) } else { i }
+        };
+        let q = (p - self.lo) / self.cell;
+        glam::IVec3::new(floor(q.x), floor(q.y), floor(q.z)).clamp(glam::IVec3::ZERO, self.dims - 1)
     }
 
     fn number(&self, c: glam::IVec3) -> u32 {
@@ -251,6 +288,30 @@ impl Grid {
     fn cells(&self, b: &Aabb) -> impl Iterator<Item = u32> + use<'_> {
         let (a, z) = (self.cell_of(b.0), self.cell_of(b.1));
         (a.z..=z.z).flat_map(move |w| (a.y..=z.y).flat_map(move |y| (a.x..=z.x).map(move |x| self.number(glam::IVec3::new(x, y, w)))))
+    }
+
+    /// The `triangles` (number and box) by the cells they cover where `keep` holds, as a counting
+    /// sort: those of cell `c` are `list[start[c]..start[c + 1]]`, in the order given.
+    fn by_cell<'b>(&self, triangles: impl Iterator<Item = (u32, &'b Aabb)> + Clone, keep: impl Fn(u32) -> bool) -> (Vec<u32>, Vec<u32>) {
+        let n = (self.dims.x * self.dims.y * self.dims.z) as usize;
+        let mut start = vec![0u32; n + 1];
+        for (_, b) in triangles.clone() {
+            for c in self.cells(b).filter(|&c| keep(c)) {
+                start[c as usize + 1] += 1;
+            }
+        }
+        for c in 0..n {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut list = vec![0u32; start[n] as usize];
+        for (t, b) in triangles {
+            for c in self.cells(b).filter(|&c| keep(c)) {
+                list[fill[c as usize] as usize] = t;
+                fill[c as usize] += 1;
+            }
+        }
+        (start, list)
     }
 
     /// The cells the `boxes` cover, as a bit set.
@@ -269,9 +330,11 @@ impl Grid {
 pub struct PinnedGrid {
     grid: Grid,
     boxes: Vec<Aabb>,
+    low: Vec<glam::IVec3>,
     free: Vec<u32>,
-    /// (cell, triangle) of every triangle that is not free, sorted.
-    pinned: Vec<(u32, u32)>,
+    /// The triangles that are not free, by cell: those of cell `c` are `pinned[start[c]..start[c + 1]]`.
+    start: Vec<u32>,
+    pinned: Vec<u32>,
 }
 
 impl PinnedGrid {
@@ -279,13 +342,11 @@ impl PinnedGrid {
     pub fn new(positions: &[Vec3], indices: &[u32], free: &[bool]) -> PinnedGrid {
         let boxes: Vec<Aabb> = (0..indices.len() / 3).map(|t| aabb(&corners(positions, indices, t))).collect();
         let grid = Grid::new(positions, indices, &boxes);
-        let mut pinned: Vec<(u32, u32)> = Vec::new();
-        for (t, b) in boxes.iter().enumerate().filter(|(t, _)| !free[*t]) {
-            pinned.extend(grid.cells(b).map(|c| (c, t as u32)));
-        }
-        pinned.sort_unstable();
+        let fixed = boxes.iter().enumerate().filter(|(t, _)| !free[*t]).map(|(t, b)| (t as u32, b));
+        let (start, pinned) = grid.by_cell(fixed, |_| true);
         let free = (0..free.len() as u32).filter(|&t| free[t as usize]).collect();
-        PinnedGrid { grid, boxes, free, pinned }
+        let low = boxes.iter().map(|b| grid.cell_of(b.0)).collect();
+        PinnedGrid { grid, boxes, low, free, start, pinned }
     }
 
     /// [`Topology::intersections_touching`] of the mesh at `positions`, where the triangles that are
@@ -294,26 +355,26 @@ impl PinnedGrid {
     pub fn intersections_touching(&mut self, topology: &Topology, positions: &[Vec3], indices: &[u32], touching: &[bool]) -> Vec<(u32, u32)> {
         for &t in &self.free {
             self.boxes[t as usize] = aabb(&corners(positions, indices, t as usize));
+            self.low[t as usize] = self.grid.cell_of(self.boxes[t as usize].0);
         }
         let boxes = &self.boxes;
         debug_assert!(touching.iter().enumerate().all(|(t, m)| !m || self.free.binary_search(&(t as u32)).is_ok()), "a touching triangle is pinned");
         let marked = self.grid.marked(self.free.iter().filter(|&&t| touching[t as usize]).map(|&t| &boxes[t as usize]));
-        let mut moving: Vec<(u32, u32)> = Vec::new();
-        for &t in &self.free {
-            moving.extend(self.grid.cells(&boxes[t as usize]).filter(|&c| is_marked(&marked, c)).map(|c| (c, t)));
-        }
-        moving.sort_unstable();
-        // Merge with the pinned entries in the marked cells, already sorted.
-        let mut entries: Vec<(u32, u32)> = Vec::with_capacity(moving.len() * 2);
-        let mut pinned = self.pinned.iter().copied().filter(|e| is_marked(&marked, e.0)).peekable();
-        for m in moving {
-            while let Some(p) = pinned.next_if(|p| *p < m) {
-                entries.push(p);
+        let (free_start, free) = self.grid.by_cell(self.free.iter().map(|&t| (t, &boxes[t as usize])), |c| is_marked(&marked, c));
+        let mut out: Vec<(u32, u32)> = Vec::new();
+        let mut ts: Vec<u32> = Vec::new();
+        let cell = CellTest { topology, grid: &self.grid, boxes, low: &self.low, positions, indices, group: None, touching: Some(touching) };
+        for c in 0..free_start.len() - 1 {
+            if !is_marked(&marked, c as u32) {
+                continue;
             }
-            entries.push(m);
+            ts.clear();
+            ts.extend_from_slice(&free[free_start[c] as usize..free_start[c + 1] as usize]);
+            ts.extend_from_slice(&self.pinned[self.start[c] as usize..self.start[c + 1] as usize]);
+            cell.pairs(c as u32, &mut ts, &mut out);
         }
-        entries.extend(pinned);
-        topology.crossing_pairs(&self.grid, entries, boxes, positions, indices, None, Some(touching))
+        out.sort_unstable();
+        out
     }
 }
 
