@@ -9,7 +9,9 @@ BOUND.glb -o PLAYED.glb`. Blender imports each (bone_heuristic='BLENDER'):
   skinned mesh and vertex, every weight on a bone that stays equals ORIGINAL's (≤ 1e-6), and the weights
   on the chain sum to what the replaced bones had (≤ 1e-5); a VRM 1.0 file's humanoid map (kept by node
   index) still names existing nodes, each bone's nearest mapped ancestor being its parent bone in VRM
-  1.0's table (specification/VRMC_vrm-1.0/humanoid.md);
+  1.0's table (specification/VRMC_vrm-1.0/humanoid.md), and it and ORIGINAL stand in VRM 1.0's T-pose
+  (facing +Z, upper and lower arms along ±X and level within 0.5°, positive uniform node scales;
+  specification/VRMC_vrm-1.0/tpose.md);
 - PLAYED: one armature; per clip one action whose vertebral joint rotations sum to
   extras.spinerig.targets at every key (≤ 0.01°); at every key the whole mesh's volume (signed,
   uncapped: a glTF mesh split at UV seams is closed in space) and the torso's (the triangles weighted at
@@ -120,6 +122,8 @@ def check_bound(original, bound):
           f"worst {worst_share:.1e}")
     if "VRMC_vrm" in doc.get("extensions", {}):
         check_vrm_hierarchy(tag, doc)
+        check_vrm_tpose(os.path.basename(original), read_gltf(original)[0])
+        check_vrm_tpose(tag, doc)
 
 
 # VRM 1.0's humanoid parent of each bone (specification/VRMC_vrm-1.0/humanoid.md, "Humanoid bone
@@ -152,6 +156,32 @@ def check_vrm_hierarchy(tag, doc):
         if bone_of.get(up) != want:
             wrong.append(f"{name} under {bone_of.get(up)}, not {want}")
     check(not wrong, f"{tag}: the VRM humanoid map's {len(bones)} bones keep VRM 1.0's parent-child relationships", "; ".join(wrong[:4]))
+
+
+TOL_TPOSE_DEGREES = 0.5
+
+
+def check_vrm_tpose(tag, doc):
+    """VRM 1.0's T-pose (specification/VRMC_vrm-1.0/tpose.md) in the file's rest pose: facing +Z (the left
+    upper leg on +X), each upper arm and lower arm along ±X and level (≤ 0.5°), every node's scale positive
+    and uniform."""
+    bones = doc["extensions"]["VRMC_vrm"]["humanoid"]["humanBones"]
+    world, _ = node_worlds(doc)
+    at = {name: world[b["node"]][:3, 3] for name, b in bones.items()}
+    check(at["leftUpperLeg"][0] > at["rightUpperLeg"][0], f"{tag}: faces +Z (the left upper leg on +X, as VRM 1.0 asks)",
+          f"left {at['leftUpperLeg'][0]:+.3f} m, right {at['rightUpperLeg'][0]:+.3f} m")
+    worst, where = 0.0, ""
+    for side, sx in (("left", 1.0), ("right", -1.0)):
+        for a, b in (("UpperArm", "LowerArm"), ("LowerArm", "Hand")):
+            d = at[side + b] - at[side + a]
+            off = math.degrees(math.acos(max(-1.0, min(1.0, sx * d[0] / np.linalg.norm(d)))))
+            if off >= worst:
+                worst, where = off, f"{side}{a}"
+    check(worst <= TOL_TPOSE_DEGREES, f"{tag}: VRM 1.0 T-pose: upper and lower arms along ±X and level (≤ {TOL_TPOSE_DEGREES}°)",
+          f"worst {worst:.3f}° ({where})")
+    scales = [(n.get("name"), n["scale"]) for n in doc["nodes"] if "scale" in n]
+    bad = [f"{name} {sc}" for name, sc in scales if min(sc) <= 0 or max(sc) - min(sc) > 1e-6]
+    check(not bad, f"{tag}: VRM 1.0 T-pose: every node's scale positive and uniform ({len(scales)} nodes with a scale)", "; ".join(bad[:3]))
 
 
 def edge_pairs(tri):

@@ -17,7 +17,10 @@ Per rig, OUT_DIR/makehuman_<rig>.glb holds:
 A JSON sidecar OUT_DIR/makehuman_<rig>.json records the spine chain and the bones' world heads (glTF
 space), for tests. With the mixamo rig, OUT_DIR/makehuman_vrm.vrm is the same character as a VRM 1.0 model
 (glTF binary with the `VRMC_vrm` extension: meta, the CC0 licence, the humanoid map of its bones), the
-bones named as VRoid Studio names them, so that only the humanoid map says which bones are the spine.
+bones named as VRoid Studio names them, so that only the humanoid map says which bones are the spine. It
+stands in VRM 1.0's T-pose (specification/VRMC_vrm-1.0/tpose.md): the arms, hands and fingers along ±X and
+level, the thumbs half way between ±X and +Z, the mesh skinned to that pose and the pose made the rest
+pose, every node's scale 1.
 """
 import argparse
 import gzip
@@ -213,8 +216,64 @@ def add_wave(scene, arm_obj, arm_bone, bend_bone):
             pb.keyframe_insert("rotation_euler", frame=frame)
 
 
-def write_character(d, base, rig, out_dir):
-    """Builds and exports OUT_DIR/makehuman_<rig>.glb and its JSON sidecar; returns the .glb's path."""
+# VRM 1.0's T-pose (specification/VRMC_vrm-1.0/tpose.md): arms, hands and the four fingers along ±X and
+# level, the thumbs level half way between ±X and +Z (glTF axes; Blender's -Y is glTF's +Z), the shoulders
+# left as they are (relaxed); legs, torso and head as they stand. Mixamo bone suffix -> direction for the left side.
+TPOSE = {**{b: (1.0, 0.0, 0.0) for b in ("Arm", "ForeArm", "Hand")},
+         **{f"Hand{f}{k}": (1.0, 0.0, 0.0) for f in ("Index", "Middle", "Ring", "Pinky") for k in (1, 2, 3)},
+         **{f"HandThumb{k}": (math.sqrt(0.5), -math.sqrt(0.5), 0.0) for k in (1, 2, 3)}}
+
+
+def tpose(arm_obj, body):
+    """Puts the character into VRM 1.0's T-pose and makes that its rest pose: each bone of `TPOSE` (parents
+    first) swung about its head onto its direction, the body's mesh and shape key skinned to that pose
+    (linear blend skinning, so the key's offsets are the skinned ones), the armature's rest set to it.
+    Returns the worst angle left between a listed bone and its direction, in degrees."""
+    from mathutils import Matrix
+    bpy.context.view_layer.objects.active = arm_obj
+    bpy.ops.object.mode_set(mode="POSE")
+    names = []
+    for side, sx in (("Left", 1.0), ("Right", -1.0)):
+        for suffix, (x, y, z) in TPOSE.items():
+            names.append((f"mixamorig:{side}{suffix}", Vector((sx * x, y, z)).normalized()))
+    order = {b.name: i for i, b in enumerate(arm_obj.data.bones)}  # Blender lists parents before children
+    names.sort(key=lambda t: order[t[0]])
+    for name, want in names:
+        pb = arm_obj.pose.bones[name]
+        have = (pb.tail - pb.head).normalized()
+        swing = have.rotation_difference(want).to_matrix().to_4x4()
+        pivot = Matrix.Translation(pb.head)
+        pb.matrix = pivot @ swing @ pivot.inverted() @ pb.matrix
+        bpy.context.view_layer.update()
+    worst = max(math.degrees((arm_obj.pose.bones[n].tail - arm_obj.pose.bones[n].head).angle(w)) for n, w in names)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    keys = body.data.shape_keys.key_blocks
+    posed = {}
+    for k in keys:
+        for other in keys:
+            other.value = 0.0
+        k.value = 1.0 if k.name != "Basis" else 0.0
+        dg = bpy.context.evaluated_depsgraph_get()
+        ev = body.evaluated_get(dg).to_mesh()
+        posed[k.name] = [v.co.copy() for v in ev.vertices]
+        body.evaluated_get(dg).to_mesh_clear()
+    for k in keys:
+        k.value = 0.0
+        for i, co in enumerate(posed[k.name]):
+            k.data[i].co = co
+    for i, co in enumerate(posed["Basis"]):
+        body.data.vertices[i].co = co
+    bpy.context.view_layer.objects.active = arm_obj
+    bpy.ops.object.mode_set(mode="POSE")
+    bpy.ops.pose.armature_apply(selected=False)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return worst
+
+
+def write_character(d, base, rig, out_dir, vrm_tpose=False):
+    """Builds and exports OUT_DIR/makehuman_<rig>.glb and its JSON sidecar; returns the .glb's path. With
+    `vrm_tpose` (mixamo only) the character is put into VRM 1.0's T-pose first ([`tpose`]) and written to a
+    hidden OUT_DIR/.makehuman_<rig>_tpose.glb without a sidecar, for `write_vrm`."""
     chain, arm_bone, bend_bone = RIGS[rig]
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
@@ -224,11 +283,17 @@ def write_character(d, base, rig, out_dir):
     bones = {n: b for n, b in bones.items() if isinstance(b, dict)}
     arm_obj = new_armature(base, scene, rig, bones)
     add_weights(d, base, rig, bones, mesh, body, arm_obj)
+    if vrm_tpose:
+        worst = tpose(arm_obj, body)
+        if worst > 0.01:
+            sys.exit(f"make_characters.py: the T-pose left a bone {worst:.3f}° off its direction")
     add_wave(scene, arm_obj, arm_bone, bend_bone)
 
-    out = os.path.join(out_dir, f"makehuman_{rig}.glb")
+    out = os.path.join(out_dir, f".makehuman_{rig}_tpose.glb" if vrm_tpose else f"makehuman_{rig}.glb")
     bpy.ops.export_scene.gltf(filepath=out, export_format="GLB", export_skins=True, export_morph=True,
                               export_animations=True, export_image_format="AUTO", use_selection=False)
+    if vrm_tpose:
+        return out
     heads = {n: [arm_obj.data.bones[n].head_local.x, arm_obj.data.bones[n].head_local.z,
                  -arm_obj.data.bones[n].head_local.y] for n in bones}
     side = {"rig": rig, "spine": chain, "bones": len(bones), "vertices": len(mesh.vertices),
@@ -273,10 +338,15 @@ def write_glb(path, doc, bin_chunk):
 
 
 def write_vrm(mixamo_glb, out_dir):
-    """OUT_DIR/makehuman_vrm.vrm: the mixamo character as a VRM 1.0 model (the `VRMC_vrm` extension:
+    """OUT_DIR/makehuman_vrm.vrm: the mixamo character in VRM 1.0's T-pose (`tpose`) as a VRM 1.0 model (the `VRMC_vrm` extension:
     meta, and the humanoid map of its bones' node indices), its bones named as VRoid Studio names them
     (`J_Bip_C_Hips`, `J_Bip_L_UpperArm`, …; the fingers keep their names). Returns its path."""
     doc, bin_chunk = read_glb(mixamo_glb)
+    # VRM 1.0's T-pose also asks every node for a positive uniform scale: the exporter's float noise
+    # (scales 1 ± 1e-5 from decomposing the bones' matrices) is dropped.
+    for n in doc["nodes"]:
+        if "scale" in n and all(abs(c - 1.0) < 1e-4 for c in n["scale"]):
+            del n["scale"]
     index = {n.get("name"): i for i, n in enumerate(doc["nodes"])}
     bones = {}
     for vrm, bone in VRM_BONES.items():
@@ -323,9 +393,11 @@ def main(argv):
     d = data_dir()
     base = read_base(d)
     for rig in a.rig or sorted(RIGS):
-        out = write_character(d, base, rig, a.out)
+        write_character(d, base, rig, a.out)
         if rig == "mixamo":
-            write_vrm(out, a.out)
+            tposed = write_character(d, base, rig, a.out, vrm_tpose=True)
+            write_vrm(tposed, a.out)
+            os.remove(tposed)
 
 
 if __name__ == "__main__":

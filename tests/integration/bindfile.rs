@@ -331,6 +331,51 @@ fn bind_refuses_files_it_cannot_bind_saying_what_it_looked_for() {
     assert!(!out.exists(), "nothing written on errors");
 }
 
+/// The naming conventions the request lists, found without `--spine`: the mixamo preset skeleton's chain
+/// renamed as Unreal, Unity, Rigify, MakeHuman/MPFB's default rig and VRoid (without a humanoid map) name
+/// it binds, replacing exactly the hips and spine bones and hanging the neck off `C7_T1`; renamed to
+/// names of none of them, it is refused.
+#[test]
+fn bind_finds_the_chain_by_each_naming_convention() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = dir.path().join("first.glb");
+    run_ok(&["bake", "breathing", "--skeleton", "mixamo", "-o", first.to_str().unwrap(), "--quiet"]);
+    let glb = std::fs::read(&first).unwrap();
+    let chain = ["mixamorig:Hips", "mixamorig:Spine", "mixamorig:Spine1", "mixamorig:Spine2", "mixamorig:Neck"];
+    let conventions: [(&str, [&str; 5]); 6] = [
+        ("unreal", ["pelvis", "spine_01", "spine_02", "spine_03", "neck_01"]),
+        ("unity", ["Hips", "Spine", "Chest", "UpperChest", "Neck"]),
+        ("rigify", ["DEF-spine", "DEF-spine.001", "DEF-spine.002", "DEF-spine.003", "DEF-spine.004"]),
+        ("mpfb", ["root", "spine05", "spine04", "spine03", "neck01"]),
+        ("vroid", ["J_Bip_C_Hips", "J_Bip_C_Spine", "J_Bip_C_Chest", "J_Bip_C_UpperChest", "J_Bip_C_Neck"]),
+        ("none", ["Bip01 Pelvis", "Bip01 Spine", "Bip01 Spine1", "Bip01 Spine2", "Bip01 Neck"]),
+    ];
+    for (convention, names) in conventions {
+        let mut json = json_of(&glb);
+        for x in json["nodes"].as_array_mut().unwrap() {
+            if let Some(k) = chain.iter().position(|c| x["name"] == *c) {
+                x["name"] = serde_json::json!(names[k]);
+            }
+        }
+        let file = dir.path().join(format!("{convention}.glb"));
+        std::fs::write(&file, with_json(&glb, &json)).unwrap();
+        let out = dir.path().join(format!("{convention}_bound.glb"));
+        let args = ["bind", file.to_str().unwrap(), "-o", out.to_str().unwrap(), "--correctives", "no", "--quiet"];
+        if convention == "none" {
+            let e = run_err(&args);
+            assert!(e.contains("looked for") && e.contains("--spine"), "{e}");
+            let spine = names.join(",");
+            run_ok(&["bind", file.to_str().unwrap(), "--spine", &spine, "-o", out.to_str().unwrap(), "--correctives", "no", "--quiet"]);
+        } else {
+            run_ok(&args);
+        }
+        let b = read(&out);
+        let replaced = &b.json["scenes"][0]["extras"]["spinerig_bind"]["replaced"];
+        assert_eq!(replaced, &serde_json::json!(names[..4]), "{convention}: replaced bones");
+        assert_eq!(b.parent(names[4]), "C7_T1", "{convention}: the neck hangs off the top joint");
+    }
+}
+
 /// The built-in MakeHuman figure before binding (its game-engine bones `pelvis`, `spine_01`…`spine_03`,
 /// `neck`, limbs, with their CC0 weights) written as a user's glTF character.
 fn figure_character(path: &Path) {
