@@ -11,7 +11,7 @@ use serde_json::{Value, json};
 use crate::clip::Animation;
 use crate::error::{Error, Result};
 use crate::retarget::{NodeTree, Retargeted, SpineChain, Trs};
-use crate::rig::{Angles, Rig};
+use crate::rig::{Angles, Dof, Rig};
 use crate::torso::TorsoMesh;
 
 /// Hips names, most specific first (compared after [`normalize`]).
@@ -57,6 +57,10 @@ pub struct GltfFile {
     /// Its nodes as a tree with rest transforms.
     pub tree: NodeTree,
 }
+
+/// How far a bound chain's recorded rest angles and limits (`extras`, degrees) may lie from the rig's before
+/// [`GltfFile::vertebral_nodes`] says the file was written with another rig: rounding only.
+const REST_TOLERANCE_DEG: f64 = 1e-3;
 
 /// A bone name reduced for matching: the part after the last `:` or `|` (namespaces such as
 /// `mixamorig:`), lower case, letters and digits only (`spine_01` → `spine01`, `DEF-spine.004` →
@@ -475,7 +479,8 @@ impl GltfFile {
 
 impl GltfFile {
     /// The nodes of the vertebral chain in a bound character: `sacrum`, then the rig's joints in rig
-    /// order (top to bottom). Errors name the first missing node and say how to make one.
+    /// order (top to bottom). Errors name the first missing node and say how to make one, or the first
+    /// joint whose recorded rest angles and limits (`extras`) are another rig's and which rig to give.
     pub fn vertebral_nodes(&self, rig: &Rig) -> Result<(usize, Vec<usize>)> {
         let find = |name: &str| self.tree.names.iter().position(|n| n == name);
         let missing = |name: &str| {
@@ -490,6 +495,29 @@ impl GltfFile {
         };
         let sacrum = find("sacrum").ok_or_else(|| missing("sacrum"))?;
         let joints = rig.joints.iter().map(|j| find(&j.name).ok_or_else(|| missing(&j.name))).collect::<Result<Vec<_>>>()?;
+        // A chain written for another rig carries that rig's rest angles and limits: this rig's clips
+        // would bend it by other ranges than its correctives were fitted to.
+        for (j, &node) in rig.joints.iter().zip(&joints) {
+            let extras = &self.json["nodes"][node]["extras"];
+            let dofs = ["flexion", "axial", "lateral"];
+            let file: Option<Vec<f64>> =
+                dofs.iter().flat_map(|k| [extras["rest"][*k].as_f64(), extras["limits"][*k][0].as_f64(), extras["limits"][*k][1].as_f64()]).collect();
+            let Some(file) = file else { continue };
+            let want: Vec<f64> = [Dof::Flexion, Dof::Axial, Dof::Lateral].iter().flat_map(|&d| [j.rest[d], j.limits[d][0], j.limits[d][1]]).collect();
+            let off = file.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            if off > REST_TOLERANCE_DEG {
+                let scene = self.json["scene"].as_u64().unwrap_or(0) as usize;
+                let bound = self.json["scenes"][scene]["extras"]["spinerig_bind"]["rig"].as_str().map(|r| format!("`{r}`, ")).unwrap_or_default();
+                return Err(bad(
+                    &self.source,
+                    "nodes",
+                    format!(
+                        "has `{}` with another rig's rest angles and limits (extras, up to {off:.3}° from rig `{}`'s): it was written with another rig; give that one ({bound}--rig NAME|FILE)",
+                        j.name, rig.name
+                    ),
+                ));
+            }
+        }
         Ok((sacrum, joints))
     }
 

@@ -376,6 +376,32 @@ fn bind_finds_the_chain_by_each_naming_convention() {
     }
 }
 
+/// `--onto` plays a rig's clips only on a chain bound with that rig: bound with a rig file whose `T5_T6`
+/// bends one degree further, the default rig is refused naming the joint and the rig bind recorded, and
+/// the same file plays. (The built-in rigs share their angles, so any of them plays on another's chain.)
+#[test]
+fn onto_refuses_a_chain_bound_with_another_rigs_angles_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rig: serde_json::Value = serde_json::from_str(&run_ok(&["rig", "show", "--json"])).unwrap();
+    rig["name"] = serde_json::json!("custom");
+    let max = rig["joints"][5]["limits"]["flexion"][1].as_f64().unwrap();
+    rig["joints"][5]["limits"]["flexion"][1] = serde_json::json!(max + 1.0);
+    let rig_file = dir.path().join("custom.json");
+    std::fs::write(&rig_file, rig.to_string()).unwrap();
+    let first = dir.path().join("first.glb");
+    run_ok(&["bake", "breathing", "--skeleton", "mixamo", "-o", first.to_str().unwrap(), "--quiet"]);
+    let bound = dir.path().join("bound.glb");
+    run_ok(&["bind", first.to_str().unwrap(), "--rig", rig_file.to_str().unwrap(), "--correctives", "no", "-o", bound.to_str().unwrap(), "--quiet"]);
+    let out = dir.path().join("played.glb");
+    for cmd in [&["bake", "roll"][..], &["pose", "--target", "30,0,0"][..]] {
+        let e = run_err(&[cmd, &["--onto", bound.to_str().unwrap(), "-o", out.to_str().unwrap()]].concat());
+        assert!(e.contains("bound.glb") && e.contains("`T5_T6`") && e.contains("`custom`") && e.contains("--rig"), "{e}");
+        assert!(!out.exists(), "nothing written on errors");
+    }
+    run_ok(&["bake", "roll", "--rig", rig_file.to_str().unwrap(), "--onto", bound.to_str().unwrap(), "-o", out.to_str().unwrap(), "--quiet"]);
+    assert!(out.is_file());
+}
+
 /// The built-in MakeHuman figure before binding (its game-engine bones `pelvis`, `spine_01`…`spine_03`,
 /// `neck`, limbs, with their CC0 weights) written as a user's glTF character.
 fn figure_character(path: &Path) {
