@@ -255,7 +255,17 @@ struct Fitting<'a> {
     rig: &'a Rig,
     skel: &'a Skeleton,
     mesh: &'a TorsoMesh,
-    neighbours: &'a [Vec<u32>],
+    /// The shapes are computed on welded vertices, one per bind position (a UV seam stores its points
+    /// twice, with different UVs, normals on a cut's rim): each vertex's weld (the lowest index at its
+    /// position, bit for bit), the vertices of each weld from `members[member_start[w]]` to
+    /// `members[member_start[w + 1]]` (indexed by weld, increasing), each weld's neighbours (welds;
+    /// empty for a vertex that is not its own weld), its normal (the same for every twin) and its
+    /// triangles (increasing), so that both twins of a seam point get the same offset, bit for bit.
+    weld: Vec<u32>,
+    members: Vec<u32>,
+    member_start: Vec<u32>,
+    neighbours: Vec<Vec<u32>>,
+    normals: Vec<Vec3>,
     bind_inv: Vec<DAffine3>,
     /// The skinning matrices of the rest pose (`bind · bind⁻¹`, not exactly the identity), the vertices
     /// skinned with them, each triangle's term of [`torso::volume`] there and its (doubled) bind area.
@@ -268,14 +278,16 @@ struct Fitting<'a> {
     share: Vec<f64>,
     /// The triangles of each vertex, increasing.
     triangles_of: Vec<Vec<u32>>,
+    /// The triangles of each weld (see `weld`), increasing.
+    weld_triangles: Vec<Vec<u32>>,
 }
 
 /// The part of one shape's fit that the damping mask does not change, on the vertices the shape can
-/// reach: its smoothing region `active`, numbered locally (slot `active.len()` is a constant 0 for
-/// neighbours outside it, where every amplitude stays 0).
+/// reach: its smoothing region `active` (welds, see [`Fitting`]), numbered locally (slot `active.len()`
+/// is a constant 0 for neighbours outside it, where every amplitude stays 0).
 struct Prepared {
     name: String,
-    /// The vertices of the window's (unsmoothed) support, increasing, their local slots, and there the
+    /// The welds of the window's (unsmoothed) support, increasing, their local slots, and there the
     /// window times the squared area ratio of plain skinning at the limit (capped at 1).
     support: Vec<u32>,
     support_local: Vec<u32>,
@@ -285,8 +297,8 @@ struct Prepared {
     active: Vec<u32>,
     nb_start: Vec<u32>,
     nb_list: Vec<u32>,
-    /// The shape's vertices (its smoothed window above 1e-3), increasing, and their local slots; none
-    /// when the mesh has no vertex near the seam.
+    /// The shape's vertices (its smoothed window above 1e-3, every twin of a weld), increasing, and
+    /// their welds' local slots; none when the mesh has no vertex near the seam.
     indices: Vec<u32>,
     indices_local: Vec<u32>,
     /// The skinning matrices at the limit, and the triangles the shape moves in the order its fit sums
@@ -322,9 +334,11 @@ struct Fit {
 }
 
 impl<'a> Fitting<'a> {
-    fn new(rig: &'a Rig, skel: &'a Skeleton, mesh: &'a TorsoMesh, neighbours: &'a [Vec<u32>]) -> Fitting<'a> {
+    /// The fit of `mesh`'s shapes, `neighbours` being its vertices' ([`vertex_neighbours`]).
+    fn new(rig: &'a Rig, skel: &'a Skeleton, mesh: &'a TorsoMesh, neighbours: &[Vec<u32>]) -> Fitting<'a> {
+        let nv = mesh.positions.len();
         let bind = skel.pose_world(&rig.rest_pose());
-        let mut triangles_of = vec![Vec::new(); mesh.positions.len()];
+        let mut triangles_of = vec![Vec::new(); nv];
         for (t, tri) in mesh.indices.chunks_exact(3).enumerate() {
             for &i in tri {
                 if triangles_of[i as usize].last() != Some(&(t as u32)) {
@@ -332,6 +346,7 @@ impl<'a> Fitting<'a> {
                 }
             }
         }
+        let welded = Welded::new(mesh, neighbours, &triangles_of);
         let bind_inv: Vec<DAffine3> = bind.iter().map(|b| b.inverse()).collect();
         let rest_skinning: Vec<DAffine3> = bind.iter().zip(&bind_inv).map(|(w, b)| *w * *b).collect();
         let rest_bent: Vec<Vec3> = (0..mesh.positions.len()).map(|i| skin_vertex(mesh, mesh.positions[i], i, &rest_skinning)).collect();
@@ -339,7 +354,12 @@ impl<'a> Fitting<'a> {
             rig,
             skel,
             mesh,
-            neighbours,
+            weld: welded.weld,
+            members: welded.members,
+            member_start: welded.member_start,
+            neighbours: welded.neighbours,
+            normals: welded.normals,
+            weld_triangles: welded.triangles,
             rest_terms: mesh.indices.chunks_exact(3).map(|t| volume_term(&rest_bent, t)).collect(),
             bind_area: mesh.indices.chunks_exact(3).map(|t| triangle_area(t.iter().map(|&v| mesh.positions[v as usize]))).collect(),
             rest_skinning,
@@ -355,22 +375,27 @@ impl<'a> Fitting<'a> {
     /// The two shapes of joint `j` (flexion, extension) up to their mask: the support and area
     /// ratios, plain skinning at each limit and its volume change.
     fn prepare(&self, j: usize) -> [Prepared; 2] {
-        let (rig, skel, mesh, neighbours) = (self.rig, self.skel, self.mesh, self.neighbours);
+        let (rig, skel, mesh, neighbours) = (self.rig, self.skel, self.mesh, &self.neighbours);
         let nv = mesh.positions.len();
         let joint = &rig.joints[j];
         let seam = skel.node_of_joint(j) as f64 - 0.5;
+        let weld = &self.weld;
         // The support is the window's (the same for both shapes of a joint, so they share indices),
-        // on the vertices the chain carries (limbs hang from chain nodes but do not swell).
-        let mut window_at: Vec<f64> = (0..nv).map(|i| window((self.sigma[i] - seam) / REACH) * self.share[i]).collect();
+        // on the welds the chain carries (limbs hang from chain nodes but do not swell).
+        let mut window_at: Vec<f64> =
+            (0..nv).map(|i| if weld[i] as usize == i { window((self.sigma[i] - seam) / REACH) * self.share[i] } else { 0.0 }).collect();
         let active = dilate(&window_at, neighbours, SMOOTHING);
         let support: Vec<u32> = (0..nv as u32).filter(|&i| window_at[i as usize] != 0.0).collect();
         let raw: Vec<f64> = support.iter().map(|&i| window_at[i as usize]).collect();
         smooth_on(&mut window_at, neighbours, &active, SMOOTHING);
-        let indices: Vec<u32> = (0..nv as u32).filter(|&i| window_at[i as usize] > 1e-3).collect();
-        // Local slots of the active vertices, and each vertex's place in `indices`.
+        let indices: Vec<u32> = (0..nv as u32).filter(|&i| window_at[weld[i as usize] as usize] > 1e-3).collect();
+        // Local slots of the active welds (each twin at its weld's), and each vertex's place in
+        // `indices`.
         let mut local = vec![active.len() as u32; nv];
-        for (l, &i) in active.iter().enumerate() {
-            local[i as usize] = l as u32;
+        for (l, &w) in active.iter().enumerate() {
+            for &i in self.twins(w) {
+                local[i as usize] = l as u32;
+            }
         }
         let mut place = vec![u32::MAX; nv];
         for (k, &i) in indices.iter().enumerate() {
@@ -400,11 +425,12 @@ impl<'a> Fitting<'a> {
                     bent[i] = skin_vertex(mesh, mesh.positions[i], i, &skinning);
                 }
             }
-            // Each triangle's (doubled) area at the limit, computed once when first needed.
+            // Each triangle's (doubled) area at the limit, computed once when first needed; a weld's
+            // ratio over all its twins' triangles.
             let mut bent_area = vec![f64::NAN; mesh.indices.len() / 3];
             let mut ratio = |i: usize| {
                 let (mut a1, mut a0) = (0.0, 0.0);
-                for &t in &self.triangles_of[i] {
+                for &t in &self.weld_triangles[i] {
                     let t = t as usize;
                     if bent_area[t].is_nan() {
                         bent_area[t] = triangle_area(mesh.indices[3 * t..3 * t + 3].iter().map(|&v| bent[v as usize]));
@@ -459,8 +485,8 @@ impl<'a> Fitting<'a> {
             return Fit { morph, passes: Vec::new(), unit: Vec::new(), moved: Vec::new(), terms: Vec::new() };
         }
         let mut amp = vec![0.0; p.active.len() + 1];
-        for ((&l, &i), &b) in p.support_local.iter().zip(&p.support).zip(&p.base) {
-            amp[l as usize] = b * mask[i as usize];
+        for ((&l, &w), &b) in p.support_local.iter().zip(&p.support).zip(&p.base) {
+            amp[l as usize] = b * self.weld_mask(w, mask);
         }
         let mut passes = vec![amp];
         for k in 0..SMOOTHING {
@@ -471,7 +497,7 @@ impl<'a> Fitting<'a> {
             passes.push(next);
         }
         let amp = &passes[SMOOTHING];
-        let unit: Vec<Vec3> = p.indices.iter().zip(&p.indices_local).map(|(&i, &l)| mesh.normals[i as usize] * (UNIT * amp[l as usize] as f32)).collect();
+        let unit: Vec<Vec3> = p.indices.iter().zip(&p.indices_local).map(|(&i, &l)| self.normals[i as usize] * (UNIT * amp[l as usize] as f32)).collect();
         // The unit shape skinned: it moves the vertices `indices` only.
         let moved: Vec<Vec3> = p.indices.iter().zip(&unit).map(|(&i, u)| skin_vertex(mesh, mesh.positions[i as usize] + *u, i as usize, &p.skinning)).collect();
         let terms: Vec<f64> = p.triangles.iter().map(|(slots, before, v)| triangle_change(slots, before, *v, &moved)).collect();
@@ -484,15 +510,16 @@ impl<'a> Fitting<'a> {
     /// recomputed (the others would compute the same numbers), and nothing when the support has none.
     fn refit(&self, p: &Prepared, fit: &mut Fit, mask: &[f64], changed: &[bool]) {
         let mesh = self.mesh;
-        if p.indices.is_empty() || !p.support.iter().any(|&i| changed[i as usize]) {
+        let changed_at = |w: u32| self.twins(w).iter().any(|&i| changed[i as usize]);
+        if p.indices.is_empty() || !p.support.iter().any(|&w| changed_at(w)) {
             return;
         }
         let n = p.active.len();
         let mut dirty = vec![false; n + 1];
         let mut list: Vec<u32> = Vec::new();
-        for ((&l, &i), &b) in p.support_local.iter().zip(&p.support).zip(&p.base) {
-            if changed[i as usize] {
-                fit.passes[0][l as usize] = b * mask[i as usize];
+        for ((&l, &w), &b) in p.support_local.iter().zip(&p.support).zip(&p.base) {
+            if changed_at(w) {
+                fit.passes[0][l as usize] = b * self.weld_mask(w, mask);
                 dirty[l as usize] = true;
                 list.push(l);
             }
@@ -521,7 +548,7 @@ impl<'a> Fitting<'a> {
         let amp = &fit.passes[SMOOTHING];
         for (k, (&i, &l)) in p.indices.iter().zip(&p.indices_local).enumerate() {
             if dirty[l as usize] {
-                fit.unit[k] = mesh.normals[i as usize] * (UNIT * amp[l as usize] as f32);
+                fit.unit[k] = self.normals[i as usize] * (UNIT * amp[l as usize] as f32);
                 fit.moved[k] = skin_vertex(mesh, mesh.positions[i as usize] + fit.unit[k], i as usize, &p.skinning);
             }
         }
@@ -533,6 +560,17 @@ impl<'a> Fitting<'a> {
         fit.morph = self.scaled(p, &fit.unit, &fit.terms);
     }
 
+    /// The vertices of weld `w` (itself first, increasing).
+    fn twins(&self, w: u32) -> &[u32] {
+        &self.members[self.member_start[w as usize] as usize..self.member_start[w as usize + 1] as usize]
+    }
+
+    /// The damping of weld `w`: the least of its twins' in `mask` (a fold on either side of a seam
+    /// damps both).
+    fn weld_mask(&self, w: u32, mask: &[f64]) -> f64 {
+        self.twins(w).iter().map(|&i| mask[i as usize]).fold(f64::INFINITY, f64::min)
+    }
+
     /// The morph of `p` from its unit shape and the volume change of each triangle it moves: scaled
     /// to cancel plain skinning's volume change at the limit.
     fn scaled(&self, p: &Prepared, unit: &[Vec3], terms: &[f64]) -> Morph {
@@ -542,6 +580,72 @@ impl<'a> Fitting<'a> {
         }
         let s = if d_shape.abs() > 1e-12 * self.v0.abs().max(1e-9) { (-p.d_bent / d_shape) as f32 } else { 0.0 };
         Morph { name: p.name.clone(), indices: p.indices.clone(), offsets: unit.iter().map(|u| *u * s).collect() }
+    }
+}
+
+/// A mesh's vertices welded by bind position (see [`Fitting`]).
+struct Welded {
+    weld: Vec<u32>,
+    members: Vec<u32>,
+    member_start: Vec<u32>,
+    neighbours: Vec<Vec<u32>>,
+    normals: Vec<Vec3>,
+    triangles: Vec<Vec<u32>>,
+}
+
+impl Welded {
+    /// The welds of `mesh`, given its vertices' `neighbours` and `triangles_of` (increasing). A weld's
+    /// normal is its vertex's where every twin has the same, else their normalized sum.
+    fn new(mesh: &TorsoMesh, neighbours: &[Vec<u32>], triangles_of: &[Vec<u32>]) -> Welded {
+        let nv = mesh.positions.len();
+        let mut first: std::collections::HashMap<[u32; 3], u32> = std::collections::HashMap::with_capacity(nv);
+        let weld: Vec<u32> = mesh.positions.iter().enumerate().map(|(i, p)| *first.entry(p.to_array().map(f32::to_bits)).or_insert(i as u32)).collect();
+        let mut count = vec![0u32; nv + 1];
+        for &w in &weld {
+            count[w as usize + 1] += 1;
+        }
+        let mut member_start = count;
+        for k in 0..nv {
+            member_start[k + 1] += member_start[k];
+        }
+        let mut members = vec![0u32; nv];
+        let mut fill = member_start.clone();
+        for (i, &w) in weld.iter().enumerate() {
+            members[fill[w as usize] as usize] = i as u32;
+            fill[w as usize] += 1;
+        }
+        let twins = |w: usize| &members[member_start[w] as usize..member_start[w + 1] as usize];
+        let mut welded_neighbours = vec![Vec::new(); nv];
+        let mut triangles = vec![Vec::new(); nv];
+        let mut normals = mesh.normals.clone();
+        for w in 0..nv {
+            let group = twins(w);
+            if group.is_empty() {
+                continue;
+            }
+            let mut nb: Vec<u32> = group.iter().flat_map(|&i| &neighbours[i as usize]).map(|&k| weld[k as usize]).filter(|&k| k as usize != w).collect();
+            nb.sort_unstable();
+            nb.dedup();
+            welded_neighbours[w] = nb;
+            if group.len() == 1 {
+                triangles[w] = triangles_of[w].clone();
+            } else {
+                let mut ts: Vec<u32> = group.iter().flat_map(|&i| triangles_of[i as usize].iter().copied()).collect();
+                ts.sort_unstable();
+                ts.dedup();
+                triangles[w] = ts;
+                let n0 = mesh.normals[w];
+                let n = if group.iter().all(|&i| mesh.normals[i as usize].to_array().map(f32::to_bits) == n0.to_array().map(f32::to_bits)) {
+                    n0
+                } else {
+                    group.iter().map(|&i| mesh.normals[i as usize].as_dvec3()).sum::<DVec3>().normalize_or(n0.as_dvec3()).as_vec3()
+                };
+                for &i in group {
+                    normals[i as usize] = n;
+                }
+            }
+        }
+        Welded { weld, members, member_start, neighbours: welded_neighbours, normals, triangles }
     }
 }
 

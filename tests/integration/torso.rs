@@ -484,3 +484,53 @@ fn the_torso_cut_from_the_figure_is_closed_capped_and_on_the_chain_alone() {
         }
     }
 }
+
+/// The torso cut (`--body torso`) in either skin, with its corrective shapes at their weights, keeps
+/// its closed volume within ±2 % of bind at the paper's Figure 1–6 targets on every built-in rig; and
+/// each shape moves the two copies of a UV-seam point (twins at bit-identical bind positions) by the
+/// same offset, bit for bit, so that no shape cracks the surface along the seams.
+#[test]
+fn the_torso_cut_with_its_morphs_keeps_its_volume_at_the_figures_in_either_skin() {
+    use spinerig::asset::{Asset, BodyKind};
+    use spinerig::corrective::{self, FIGURE_TARGETS};
+    use spinerig::{BendParams, bend};
+    let mut failures = Vec::new();
+    for name in BUILTIN_RIGS {
+        let rig = Rig::resolve(name).unwrap();
+        for mode in [SkinMode::Smooth, SkinMode::Slices] {
+            let what = format!("{name} {mode:?}");
+            let asset = Asset::with_body(rig.clone(), &rig.rest_pose(), mode, BodyKind::TorsoCut).unwrap();
+            let mesh = &asset.torso;
+            assert!(asset.morphs.len() >= 2 * rig.len(), "{what}: the cut carries its correctives");
+            // Twins: vertices sharing a bind position, bit for bit.
+            let mut first: HashMap<[u32; 3], usize> = HashMap::new();
+            let weld: Vec<usize> = mesh.positions.iter().enumerate().map(|(i, p)| *first.entry(p.to_array().map(f32::to_bits)).or_insert(i)).collect();
+            let twins = weld.iter().enumerate().filter(|&(i, &w)| w != i).count();
+            assert!(twins > 100, "{what}: only {twins} seam twins (the test proves nothing)");
+            for m in &asset.morphs {
+                let mut offset = vec![[0u32; 3]; mesh.positions.len()];
+                for (&i, o) in m.indices.iter().zip(&m.offsets) {
+                    offset[i as usize] = o.to_array().map(f32::to_bits);
+                }
+                let apart = (0..weld.len()).filter(|&i| offset[i] != offset[weld[i]]).count();
+                if apart > 0 {
+                    failures.push(format!("{what}: {} moves {apart} seam twins apart from their twin", m.name));
+                }
+            }
+            let b = bind(&rig, &asset.skeleton);
+            let v0 = torso::volume(&mesh.positions, &mesh.indices);
+            for (k, t) in FIGURE_TARGETS.iter().enumerate() {
+                let pose = bend(&rig, &rig.rest_pose(), &BendParams::new(rig.len(), Angles::from_array(*t))).unwrap().joints;
+                let mut m = mesh.clone();
+                m.positions = corrective::apply(&mesh.positions, &asset.morphs, &asset.morph_weights(&pose));
+                let change = torso::volume(&torso::skin(&m, &b, &asset.skeleton.pose_world(&pose)), &m.indices) / v0 - 1.0;
+                let plain = torso::volume(&torso::skin(mesh, &b, &asset.skeleton.pose_world(&pose)), &m.indices) / v0 - 1.0;
+                println!("{what} Figure {}: volume {:+.2} % with its morphs (plain {:+.2} %)", k + 1, 100.0 * change, 100.0 * plain);
+                if change.abs() > 0.02 {
+                    failures.push(format!("{what} Figure {}: volume {:+.2} % of bind", k + 1, 100.0 * change));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
