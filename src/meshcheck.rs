@@ -118,36 +118,18 @@ impl Topology {
         let grid = Grid::new(positions, indices, &boxes);
         // With `touching`, only the cells a marked triangle covers can hold a pair to test.
         let marked = touching.map(|m| grid.marked(boxes.iter().zip(m).filter(|(_, m)| **m).map(|(b, _)| b)));
-        let mut entries: Vec<(u32, u32)> = Vec::new();
-        for (t, b) in boxes.iter().enumerate() {
-            entries.extend(grid.cells(b).filter(|&c| marked.as_ref().is_none_or(|m| is_marked(m, c))).map(|c| (c, t as u32)));
-        }
-        entries.sort_unstable();
-        self.crossing_pairs(&grid, entries, &boxes, positions, indices, group, touching)
-    }
-
-    /// The intersecting pairs among the grid `entries` (cell, triangle; sorted), each tested once: in the cell
-    /// holding the low corner of the boxes' overlap. Pairs within one rigid `group`, sharing a vertex or
-    /// with no triangle marked in `touching` are skipped.
-    #[allow(clippy::too_many_arguments)]
-    fn crossing_pairs(
-        &self,
-        grid: &Grid,
-        entries: Vec<(u32, u32)>,
-        boxes: &[Aabb],
-        positions: &[Vec3],
-        indices: &[u32],
-        group: Option<&[Option<u32>]>,
-        touching: Option<&[bool]>,
-    ) -> Vec<(u32, u32)> {
-        let mut out: Vec<(u32, u32)> = Vec::new();
-        let mut ts: Vec<u32> = Vec::new();
+        let keep = |c: u32| marked.as_ref().is_none_or(|m| is_marked(m, c));
+        let (start, list) = grid.by_cell(boxes.iter().enumerate().map(|(t, b)| (t as u32, b)), keep);
         let low: Vec<glam::IVec3> = boxes.iter().map(|b| grid.cell_of(b.0)).collect();
-        let cell = CellTest { topology: self, grid, boxes, low: &low, positions, indices, group, touching };
-        for run in entries.chunk_by(|p, q| p.0 == q.0) {
+        let cell = CellTest { topology: self, grid: &grid, boxes: &boxes, low: &low, positions, indices, group, touching };
+        let (mut out, mut ts) = (Vec::new(), Vec::new());
+        for c in 0..start.len() - 1 {
+            if start[c] == start[c + 1] {
+                continue;
+            }
             ts.clear();
-            ts.extend(run.iter().map(|e| e.1));
-            cell.pairs(run[0].0, &mut ts, &mut out);
+            ts.extend_from_slice(&list[start[c] as usize..start[c + 1] as usize]);
+            cell.pairs(c as u32, &mut ts, &mut out);
         }
         out.sort_unstable();
         out

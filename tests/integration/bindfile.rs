@@ -117,14 +117,21 @@ fn json_of(glb: &[u8]) -> serde_json::Value {
     serde_json::from_slice(&glb[20..20 + n]).unwrap()
 }
 
+/// Bakes the breathing clip onto the `preset` skeleton (`--skeleton`) as `first.glb` in `dir`: a skinned
+/// character with a clip on its spine, neck and clavicles.
+fn preset_character(dir: &Path, preset: &str) -> std::path::PathBuf {
+    let first = dir.join("first.glb");
+    run_ok(&["bake", "breathing", "--skeleton", preset, "-o", first.to_str().unwrap(), "--quiet"]);
+    first
+}
+
 const SPINE: [&str; 4] = ["mixamorig:Hips", "mixamorig:Spine", "mixamorig:Spine1", "mixamorig:Spine2"];
 
 #[test]
 fn bind_replaces_the_spine_by_the_chain_keeping_every_other_bone_weight_and_the_rest_shape() {
     let dir = tempfile::tempdir().unwrap();
     // A skinned Mixamo-named character with a clip on its spine, neck and clavicles.
-    let first = dir.path().join("first.glb");
-    run_ok(&["bake", "breathing", "--skeleton", "mixamo", "-o", first.to_str().unwrap(), "--quiet"]);
+    let first = preset_character(dir.path(), "mixamo");
     let bound = dir.path().join("bound.glb");
     let text = run_ok(&["bind", first.to_str().unwrap(), "-o", bound.to_str().unwrap()]);
     assert!(text.contains("replaced mixamorig:Hips, mixamorig:Spine, mixamorig:Spine1, mixamorig:Spine2"), "{text}");
@@ -193,8 +200,7 @@ fn bind_replaces_the_spine_by_the_chain_keeping_every_other_bone_weight_and_the_
 #[test]
 fn onto_a_bound_character_writes_usda_and_fits_correctives_it_lacks() {
     let dir = tempfile::tempdir().unwrap();
-    let first = dir.path().join("first.glb");
-    run_ok(&["bake", "breathing", "--skeleton", "mixamo", "-o", first.to_str().unwrap(), "--quiet"]);
+    let first = preset_character(dir.path(), "mixamo");
     let bound = dir.path().join("bound.glb");
     run_ok(&["bind", first.to_str().unwrap(), "--correctives", "no", "-o", bound.to_str().unwrap(), "--quiet"]);
     let targets = |p: &Path| json_of(&std::fs::read(p).unwrap())["meshes"][0]["extras"]["targetNames"].as_array().map_or(0, Vec::len);
@@ -226,8 +232,7 @@ fn onto_a_bound_character_writes_usda_and_fits_correctives_it_lacks() {
 #[test]
 fn a_vrm_humanoid_map_finds_the_chain_whatever_the_bone_names_and_survives() {
     let dir = tempfile::tempdir().unwrap();
-    let first = dir.path().join("first.glb");
-    run_ok(&["bake", "breathing", "--skeleton", "vrm", "-o", first.to_str().unwrap(), "--quiet"]);
+    let first = preset_character(dir.path(), "vrm");
     let glb = std::fs::read(&first).unwrap();
     let mut json = json_of(&glb);
     let names: Vec<String> = json["nodes"].as_array().unwrap().iter().map(|x| x["name"].as_str().unwrap_or_default().to_string()).collect();
@@ -291,8 +296,7 @@ fn bind_refuses_files_it_cannot_bind_saying_what_it_looked_for() {
     let e = run_err(&["bind", not.to_str().unwrap(), "-o", o]);
     assert!(e.contains("not.glb") && e.contains("is not a glTF 2.0 file"), "{e}");
     // No recognisable spine: the bone names looked for and how to name the chain.
-    let first = dir.path().join("first.glb");
-    run_ok(&["bake", "breathing", "--skeleton", "mixamo", "-o", first.to_str().unwrap(), "--quiet"]);
+    let first = preset_character(dir.path(), "mixamo");
     let glb = std::fs::read(&first).unwrap();
     let mut json = json_of(&glb);
     for (i, x) in json["nodes"].as_array_mut().unwrap().iter_mut().enumerate() {
@@ -338,8 +342,7 @@ fn bind_refuses_files_it_cannot_bind_saying_what_it_looked_for() {
 #[test]
 fn bind_finds_the_chain_by_each_naming_convention() {
     let dir = tempfile::tempdir().unwrap();
-    let first = dir.path().join("first.glb");
-    run_ok(&["bake", "breathing", "--skeleton", "mixamo", "-o", first.to_str().unwrap(), "--quiet"]);
+    let first = preset_character(dir.path(), "mixamo");
     let glb = std::fs::read(&first).unwrap();
     let chain = ["mixamorig:Hips", "mixamorig:Spine", "mixamorig:Spine1", "mixamorig:Spine2", "mixamorig:Neck"];
     let conventions: [(&str, [&str; 5]); 6] = [
@@ -388,8 +391,7 @@ fn onto_refuses_a_chain_bound_with_another_rigs_angles_naming_it() {
     rig["joints"][5]["limits"]["flexion"][1] = serde_json::json!(max + 1.0);
     let rig_file = dir.path().join("custom.json");
     std::fs::write(&rig_file, rig.to_string()).unwrap();
-    let first = dir.path().join("first.glb");
-    run_ok(&["bake", "breathing", "--skeleton", "mixamo", "-o", first.to_str().unwrap(), "--quiet"]);
+    let first = preset_character(dir.path(), "mixamo");
     let bound = dir.path().join("bound.glb");
     run_ok(&["bind", first.to_str().unwrap(), "--rig", rig_file.to_str().unwrap(), "--correctives", "no", "-o", bound.to_str().unwrap(), "--quiet"]);
     let out = dir.path().join("played.glb");
@@ -594,8 +596,7 @@ fn with_hips_walk(glb: &[u8], hips: usize) -> (Vec<u8>, Keys<3>, Keys<4>) {
 #[test]
 fn bind_keeps_the_hips_root_motion_on_the_sacrum() {
     let dir = tempfile::tempdir().unwrap();
-    let first = dir.path().join("first.glb");
-    run_ok(&["bake", "breathing", "--skeleton", "mixamo", "-o", first.to_str().unwrap(), "--quiet"]);
+    let first = preset_character(dir.path(), "mixamo");
     let glb = std::fs::read(&first).unwrap();
     let hips = read(&first).node("mixamorig:Hips");
     let (walk, tra, rot) = with_hips_walk(&glb, hips);
