@@ -584,21 +584,32 @@ fn girdle_skin(skel: &Skeleton, world: &[DAffine3], mesh: &SkinnedMesh, girdle: 
 struct PointGrid {
     cell: f64,
     below: f32,
-    cells: std::collections::HashMap<(i64, i64, i64), Vec<Vec3>>,
+    /// The non-empty cells' coordinates, increasing (x, then y, then z); the points of `cells[c]` are
+    /// `points[start[c]..start[c + 1]]`.
+    cells: Vec<[i64; 3]>,
+    start: Vec<usize>,
+    points: Vec<Vec3>,
 }
 
 impl PointGrid {
     fn new(points: Vec<Vec3>, cell: f64, below: f32) -> PointGrid {
-        let mut g = PointGrid { cell, below, cells: std::collections::HashMap::new() };
-        for p in points {
-            g.cells.entry(g.key(p)).or_default().push(p);
+        let mut g = PointGrid { cell, below, cells: Vec::new(), start: vec![0], points: Vec::new() };
+        let mut keyed: Vec<([i64; 3], Vec3)> = points.into_iter().map(|p| (g.key(p), p)).collect();
+        keyed.sort_by_key(|e| e.0);
+        for (k, p) in keyed {
+            if g.cells.last() != Some(&k) {
+                g.cells.push(k);
+                g.start.push(g.points.len());
+            }
+            g.points.push(p);
+            *g.start.last_mut().expect("one start per cell and the end") = g.points.len();
         }
         g
     }
 
-    fn key(&self, p: Vec3) -> (i64, i64, i64) {
+    fn key(&self, p: Vec3) -> [i64; 3] {
         let k = |x: f32| (f64::from(x) / self.cell).floor() as i64;
-        (k(p.x), k(p.y), k(p.z))
+        [k(p.x), k(p.y), k(p.z)]
     }
 
     /// Distance from `p` to the nearest point in its cell or the 26 around it (infinite if none; heights
@@ -608,8 +619,11 @@ impl PointGrid {
         let mut d2 = f64::INFINITY;
         for dx in -1..=1 {
             for dy in -1..=1 {
-                for dz in -1..=1 {
-                    for q in self.cells.get(&(c.0 + dx, c.1 + dy, c.2 + dz)).into_iter().flatten() {
+                // The cells (x, y, z − 1 ..= z + 1) follow one another in `cells`.
+                let (x, y) = (c[0].saturating_add(dx), c[1].saturating_add(dy));
+                let from = self.cells.partition_point(|k| *k < [x, y, c[2].saturating_sub(1)]);
+                for (cell, _) in self.cells[from..].iter().enumerate().take_while(|(_, k)| **k <= [x, y, c[2].saturating_add(1)]) {
+                    for q in &self.points[self.start[from + cell]..self.start[from + cell + 1]] {
                         let mut d = *q - p;
                         if d.y > 0.0 {
                             d.y *= self.below;
