@@ -49,7 +49,7 @@ const DAMPING_ROUNDS: usize = 8;
 /// positions, normals, triangles and skin weights are used (no assumption about its layout).
 ///
 /// Shape of joint `J` towards one flexion limit: every vertex moves along its bind normal by
-/// `s · g(σ_i − σ_J) · c_i² · m_i`, smoothed along the surface, where `σ_i` is the vertex's place along
+/// `s · S[g(σ_i − σ_J) · c_i² · m_i] · m_i`, `S` the smoothing along the surface, where `σ_i` is the vertex's place along
 /// the spine from its skin weights ([`spine_coordinates`]), `σ_J` the seam's, `g(x) = cos²(πx / 2R)`
 /// for `|x| < R` ([`REACH`] vertebrae, so neighbouring swellings overlap into one smooth field), `c_i`
 /// the area ratio of the vertex's triangles under plain skinning at that limit, capped at 1 (a
@@ -497,7 +497,7 @@ impl<'a> Fitting<'a> {
             passes.push(next);
         }
         let amp = &passes[SMOOTHING];
-        let unit: Vec<Vec3> = p.indices.iter().zip(&p.indices_local).map(|(&i, &l)| self.normals[i as usize] * (UNIT * amp[l as usize] as f32)).collect();
+        let unit: Vec<Vec3> = p.indices.iter().zip(&p.indices_local).map(|(&i, &l)| self.unit_at(i, amp[l as usize], mask)).collect();
         // The unit shape skinned: it moves the vertices `indices` only.
         let moved: Vec<Vec3> = p.indices.iter().zip(&unit).map(|(&i, u)| skin_vertex(mesh, mesh.positions[i as usize] + *u, i as usize, &p.skinning)).collect();
         let terms: Vec<f64> = p.triangles.iter().map(|(slots, before, v)| triangle_change(slots, before, *v, &moved)).collect();
@@ -507,11 +507,12 @@ impl<'a> Fitting<'a> {
 
     /// [`Fitting::shape`] of `p` under `mask`, which differs from the mask of `fit` only at the
     /// vertices `changed` marks: only the slots the changed mask reaches through the smoothing are
-    /// recomputed (the others would compute the same numbers), and nothing when the support has none.
+    /// recomputed (the others would compute the same numbers), and nothing when neither the support
+    /// nor the shape's vertices have one.
     fn refit(&self, p: &Prepared, fit: &mut Fit, mask: &[f64], changed: &[bool]) {
         let mesh = self.mesh;
         let changed_at = |w: u32| self.twins(w).iter().any(|&i| changed[i as usize]);
-        if p.indices.is_empty() || !p.support.iter().any(|&w| changed_at(w)) {
+        if p.indices.is_empty() || !(p.support.iter().any(|&w| changed_at(w)) || p.indices.iter().any(|&i| changed[i as usize])) {
             return;
         }
         let n = p.active.len();
@@ -547,8 +548,9 @@ impl<'a> Fitting<'a> {
         }
         let amp = &fit.passes[SMOOTHING];
         for (k, (&i, &l)) in p.indices.iter().zip(&p.indices_local).enumerate() {
-            if dirty[l as usize] {
-                fit.unit[k] = self.normals[i as usize] * (UNIT * amp[l as usize] as f32);
+            if dirty[l as usize] || changed_at(self.weld[i as usize]) {
+                dirty[l as usize] = true;
+                fit.unit[k] = self.unit_at(i, amp[l as usize], mask);
                 fit.moved[k] = skin_vertex(mesh, mesh.positions[i as usize] + fit.unit[k], i as usize, &p.skinning);
             }
         }
@@ -558,6 +560,14 @@ impl<'a> Fitting<'a> {
             }
         }
         fit.morph = self.scaled(p, &fit.unit, &fit.terms);
+    }
+
+    /// The unit shape at vertex `i` of smoothed amplitude `amp`: along its weld's normal, damped again
+    /// by its weld's mask after the smoothing, so that a vertex the mask turns off does not move
+    /// (smoothing alone would carry its neighbours' swelling into it: its gradient is what deepens a
+    /// crease plain skinning nearly folds).
+    fn unit_at(&self, i: u32, amp: f64, mask: &[f64]) -> Vec3 {
+        self.normals[i as usize] * (UNIT * (amp * self.weld_mask(self.weld[i as usize], mask)) as f32)
     }
 
     /// The vertices of weld `w` (itself first, increasing).
@@ -919,6 +929,34 @@ mod tests {
         for r in ["adult-average", "male-95", "female-5", "rigs/cervical-25.json"] {
             check_rig(r);
         }
+    }
+
+    #[test]
+    fn a_masked_vertex_does_not_move_and_a_refit_is_a_fresh_fit() {
+        let rig = Rig::default_rig();
+        let skel = Skeleton::from_rig(&rig);
+        let mesh = TorsoMesh::build(&rig, &skel, SkinMode::Smooth);
+        let neighbours = vertex_neighbours(mesh.positions.len(), &mesh.indices);
+        let fitting = Fitting::new(&rig, &skel, &mesh, &neighbours);
+        let j = rig.len() / 2;
+        let [p, _] = fitting.prepare(j);
+        let ones = vec![1.0; mesh.positions.len()];
+        let mut fit = fitting.shape(&p, &ones);
+        // Turn off every other vertex of the shape (and its twins, through the weld's least).
+        let mut mask = ones.clone();
+        let off: Vec<u32> = p.indices.iter().copied().step_by(2).collect();
+        for &i in &off {
+            mask[i as usize] = 0.0;
+        }
+        let changed: Vec<bool> = mask.iter().zip(&ones).map(|(a, b)| a != b).collect();
+        let fresh = fitting.shape(&p, &mask);
+        for &i in &off {
+            let k = fresh.morph.indices.binary_search(&i).unwrap();
+            assert_eq!(fresh.morph.offsets[k], Vec3::ZERO, "vertex {i} is masked off but moves");
+        }
+        assert!(fresh.morph.offsets.iter().any(|o| o.length() > 1e-4), "the shape still swells somewhere");
+        fitting.refit(&p, &mut fit, &mask, &changed);
+        assert_eq!(fit.morph, fresh.morph);
     }
 
     #[test]
