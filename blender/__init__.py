@@ -624,7 +624,9 @@ def import_asset(context, path):
         if fps:
             # glTF keys are seconds; Blender places them at seconds × scene fps, so whole frames need this first.
             scene.render.fps, scene.render.fps_base = int(fps), 1.0
-        bpy.ops.import_scene.gltf(filepath=path)
+        # Merged at the UV seams (each seam point is stored twice, as glTF must): otherwise Blender shades
+        # each UV island apart once the body bends, and a line shows along every seam.
+        bpy.ops.import_scene.gltf(filepath=path, merge_vertices=True)
     elif ext == ".usda":
         fps = usd_fps(path)
         with open(path, encoding="utf-8") as f:

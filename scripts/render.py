@@ -11,6 +11,8 @@ in on the horizontal band between the fractions LO and HI of the meshes' height 
 1 = the highest), framed to the vertices inside it; `--tilt` raises or lowers the camera (degrees).
 `--frame belly` is the band 0.62-1 seen from 40 degrees below: the belly of a figure bent forward
 (used for docs/belly_smooth.png and docs/belly_slices.png at the roll's deepest key).
+Each FILE is imported with Merge Vertices on: the figure stores each UV-seam point twice (as glTF must),
+and split there Blender shades each UV island apart once the body bends, drawing a line along every seam.
 Used for the README pictures (docs/rigs_rest.png, docs/figure1.png); see the README section.
 """
 import argparse
@@ -70,7 +72,7 @@ def import_copy(path, at=None):
     ACTION@KEY, the import's armature plays that action and the scene frame goes to that key."""
     before = set(bpy.data.objects)
     actions_before = set(bpy.data.actions)
-    bpy.ops.import_scene.gltf(filepath=path)
+    bpy.ops.import_scene.gltf(filepath=path, merge_vertices=True)
     new = [o for o in bpy.data.objects if o not in before]
     new_actions = [x for x in bpy.data.actions if x not in actions_before]
     for o in new:
