@@ -74,8 +74,7 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     let fitting = Fitting::new(rig, skel, mesh, &neighbours);
     let prepared: Vec<Prepared> = (0..rig.len()).into_par_iter().flat_map_iter(|j| fitting.prepare(j)).collect();
     let reachable = reachable_triangles(mesh, &prepared);
-    let bind_crossings = topology.intersections_touching(&mesh.positions, &mesh.indices, None, Some(&reachable));
-    let check = Check { rig, mesh, topology: &topology, bind_normals: &normals_of(&mesh.positions), reachable: &reachable, bind_crossings };
+    let check = Check { rig, mesh, topology: &topology, bind_normals: &normals_of(&mesh.positions), reachable: &reachable };
     let mut poses: Vec<CheckedPose> = checked.into_par_iter().map(|pose| CheckedPose::new(&check, skel, &bind, pose)).collect();
     let mut fits: Vec<Fit> = prepared.par_iter().map(|p| fitting.shape(p, &mask)).collect();
     let mut morphs: Vec<Morph> = fits.iter().map(|f| f.morph.clone()).collect();
@@ -121,8 +120,6 @@ struct Check<'a> {
     /// Per triangle, whether one of the shapes can move one of its vertices: only those triangles can
     /// lie elsewhere than plain skinning puts them.
     reachable: &'a [bool],
-    /// The pairs with a reachable triangle that cross in the bind mesh.
-    bind_crossings: Vec<(u32, u32)>,
 }
 
 /// The triangles with a vertex that one of the `prepared` shapes moves.
@@ -144,9 +141,6 @@ struct CheckedPose {
     skinning: Vec<DAffine3>,
     plain: Vec<Vec3>,
     plain_normals: Vec<DVec3>,
-    /// The triangle pairs that cross at bind or under plain skinning, among those with a reachable
-    /// triangle (the shapes did not make them).
-    known: std::collections::HashSet<(u32, u32)>,
     /// The grid of plain skinning, where only reachable triangles move.
     grid: crate::meshcheck::PinnedGrid,
     /// The positions of the last check and the crossing pairs found there (not known): a later check
@@ -161,11 +155,9 @@ impl CheckedPose {
         let plain = torso::skin(check.mesh, bind, &world);
         let skinning = bind.iter().zip(&world).map(|(b, p)| *p * b.inverse()).collect();
         let indices = &check.mesh.indices;
-        let mut grid = crate::meshcheck::PinnedGrid::new(&plain, indices, check.reachable);
-        let crossing = grid.intersections_touching(check.topology, &plain, indices, check.reachable);
-        let known = check.bind_crossings.iter().copied().chain(crossing).collect();
+        let grid = crate::meshcheck::PinnedGrid::new(&plain, indices, check.reachable);
         let plain_normals = crate::meshcheck::face_normals(&plain, indices);
-        CheckedPose { angles, skinning, plain, plain_normals, known, grid, last: None }
+        CheckedPose { angles, skinning, plain, plain_normals, grid, last: None }
     }
 
     /// Per vertex, whether it belongs to a pair of triangles that the `morphs` fold (adjacent, beyond
@@ -223,15 +215,24 @@ impl CheckedPose {
         hit
     }
 
-    /// The pairs that cross at `posed` but are not known, testing on the first check only the pairs
-    /// with a triangle marked in `moved` (the others lie where plain skinning puts them), and later
-    /// only those with a triangle whose corners moved since the last check.
+    /// The pairs that cross at `posed` but are not known (crossing at bind or under plain skinning
+    /// too: the shapes did not make them), testing on the first check only the pairs with a triangle
+    /// marked in `moved` (the others lie where plain skinning puts them), and later only those with a
+    /// triangle whose corners moved since the last check.
     fn crossings(&mut self, check: &Check, posed: &[Vec3], moved: &[bool]) -> Vec<(u32, u32)> {
         let indices = &check.mesh.indices;
-        let (grid, known) = (&mut self.grid, &self.known);
+        let (grid, plain) = (&mut self.grid, &self.plain);
+        // Each found pair shares no vertex and has a moved triangle; it is known if it has a reachable
+        // triangle and crosses at bind or under plain skinning (the pair test of the full pass there).
+        let known = |&(a, b): &(u32, u32)| {
+            let (a, b) = (a as usize, b as usize);
+            let topology = check.topology;
+            (check.reachable[a] || check.reachable[b])
+                && (topology.pair_intersects(&check.mesh.positions, indices, a, b) || topology.pair_intersects(plain, indices, a, b))
+        };
         let mut found = |touching: &[bool]| -> Vec<(u32, u32)> {
             let pairs = grid.intersections_touching(check.topology, posed, indices, touching);
-            pairs.into_iter().filter(|p| !known.contains(p)).collect()
+            pairs.into_iter().filter(|p| !known(p)).collect()
         };
         let pairs = match self.last.take() {
             None => found(moved),

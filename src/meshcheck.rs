@@ -135,26 +135,26 @@ impl Topology {
         out
     }
 
-    /// Whether triangles `a < b`, found together in grid cell `key`, intersect and this cell is where
-    /// the pair is tested (the one holding the low corner of the boxes' overlap); pairs sharing a
-    /// vertex are not tested. `low` holds each box's low cell.
-    #[allow(clippy::too_many_arguments)]
-    #[inline]
-    fn pair_crosses(&self, grid: &Grid, key: u32, (boxes, low): (&[Aabb], &[glam::IVec3]), positions: &[Vec3], indices: &[u32], a: usize, b: usize) -> bool {
-        let (ba, bb) = (boxes[a], boxes[b]);
-        if ba.0.cmpgt(bb.1).any() || bb.0.cmpgt(ba.1).any() {
-            return false;
-        }
-        let (ta, tb) = (self.tris[a], self.tris[b]);
-        if ta.iter().any(|v| tb.contains(v)) {
-            return false;
-        }
-        // Cells are monotone in the point, so the overlap's low cell is the larger low cell.
-        if grid.number(low[a].max(low[b])) != key {
-            return false;
-        }
-        triangles_intersect(&corners(positions, indices, a), &corners(positions, indices, b))
+    /// Whether triangles `a` and `b` (triangle numbers) are a pair [`Topology::intersections`] finds at
+    /// `positions`: they share no (welded) vertex, their boxes overlap and they intersect. The test of
+    /// one pair, without a grid.
+    pub fn pair_intersects(&self, positions: &[Vec3], indices: &[u32], a: usize, b: usize) -> bool {
+        let (ca, cb) = (corners(positions, indices, a), corners(positions, indices, b));
+        !self.share_vertex(a, b) && overlap(&aabb(&ca), &aabb(&cb)) && triangles_intersect(&ca, &cb)
     }
+
+    /// Whether triangles `a` and `b` share a (welded) vertex.
+    #[inline]
+    fn share_vertex(&self, a: usize, b: usize) -> bool {
+        let (ta, tb) = (self.tris[a], self.tris[b]);
+        ta.iter().any(|v| tb.contains(v))
+    }
+}
+
+/// Whether two boxes overlap (touching counts).
+#[inline]
+fn overlap(a: &Aabb, b: &Aabb) -> bool {
+    !(a.0.cmpgt(b.1).any() || b.0.cmpgt(a.1).any())
 }
 
 /// The pair tests of one grid cell (see [`Topology::intersections_touching`]).
@@ -171,6 +171,21 @@ struct CellTest<'a> {
 }
 
 impl CellTest<'_> {
+    /// Whether triangles `a < b`, found together in grid cell `key`, intersect and this cell is where
+    /// the pair is tested (the one holding the low corner of the boxes' overlap); pairs sharing a
+    /// vertex are not tested.
+    #[inline]
+    fn crosses(&self, key: u32, a: usize, b: usize) -> bool {
+        if !overlap(&self.boxes[a], &self.boxes[b]) || self.topology.share_vertex(a, b) {
+            return false;
+        }
+        // Cells are monotone in the point, so the overlap's low cell is the larger low cell.
+        if self.grid.number(self.low[a].max(self.low[b])) != key {
+            return false;
+        }
+        triangles_intersect(&corners(self.positions, self.indices, a), &corners(self.positions, self.indices, b))
+    }
+
     /// Adds to `out` the intersecting pairs among the triangles `ts` of cell `key` that are tested there.
     fn pairs(&self, key: u32, ts: &mut [u32], out: &mut Vec<(u32, u32)>) {
         let boxes = self.boxes;
@@ -204,7 +219,7 @@ impl CellTest<'_> {
                 {
                     continue;
                 }
-                if self.topology.pair_crosses(self.grid, key, (boxes, self.low), self.positions, self.indices, a, b) {
+                if self.crosses(key, a, b) {
                     out.push((a as u32, b as u32));
                 }
             }
