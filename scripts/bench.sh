@@ -25,6 +25,8 @@ rss_kb=$(grep "Maximum resident" "$out/time.txt" | awk '{print $NF}')
 size=$(stat -c %s "$out/hour.glb")
 echo "output $size bytes, peak RSS $((rss_kb * 1024)) bytes, ratio $(python3 -c "print(round($rss_kb*1024/$size, 2))")"
 
-echo "== batch: 1000 breathing assets from a manifest of statures"
+echo "== batch: 1000 breathing assets from a manifest of statures (every body built; then anchors every 2 cm)"
 echo '{"rigs": ["adult-average"], "statures": {"from": 1.45, "to": 1.95, "count": 1000}, "clips": ["breathing"], "formats": ["glb"]}' > "$out/manifest.json"
-"$bin" batch "$out/manifest.json" -o "$out/batch" --quiet
+/usr/bin/time -f "every body built: %e s wall, %U s user, %S s system" "$bin" batch "$out/manifest.json" -o "$out/batch" --quiet
+echo '{"rigs": ["adult-average"], "statures": {"from": 1.45, "to": 1.95, "count": 1000}, "clips": ["breathing"], "formats": ["glb"], "anchor_spacing": 0.02}' > "$out/anchored.json"
+/usr/bin/time -f "anchors every 2 cm: %e s wall, %U s user, %S s system" "$bin" batch "$out/anchored.json" -o "$out/anchored" --quiet

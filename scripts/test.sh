@@ -95,6 +95,11 @@ done
 # spinerig's own female-5 asset, read back as a user file), checked below like every other glTF.
 "$bin" bake breathing roll circle --rig female-5 --onto "$out/pose_female-5_smooth_rest.glb" --quiet -o "$out/onto_female-5_clips.glb"
 "$bin" pose --rig female-5 --target -52,58,-7 --onto "$out/pose_female-5_smooth_rest.glb" -o "$out/onto_female-5_fig1.glb" >/dev/null
+# A batch body blended between two anchor statures (manifest `anchor_spacing`), checked like the others.
+echo '{"rigs": ["male-95"], "statures": [1.7737], "clips": ["roll"], "formats": ["glb", "usda"], "anchor_spacing": 0.02}' > "$out/anchored.json"
+"$bin" batch "$out/anchored.json" -o "$out/anchored" --quiet
+for f in "$out"/anchored/*; do mv "$f" "$out/batch_anchored_$(basename "$f")"; done
+rmdir "$out/anchored"
 
 # Characters nobody here wrote: the CC0 MakeHuman base mesh with its own mixamo and game_engine rigs and
 # weights, exported by Blender's glTF exporter, and the mixamo one as a VRM 1.0 model (its bones found through

@@ -82,6 +82,101 @@ impl Body {
         let morphs = morphs(rig, mode, &skeleton, &torso);
         Ok(Body { skeleton, torso, morphs })
     }
+
+    /// The body a fraction `t` (0 to 1) of the way from `a` to `b`, two bodies of one rig and body kind
+    /// at nearby statures or weights: positions, normals, morph offsets and bone offsets blend linearly,
+    /// rotations spherically; each vertex's skin weights blend over both bodies' influences, the four
+    /// largest kept and normalized. `t` = 0 gives `a` and 1 gives `b`, bit for bit. An error when the
+    /// two differ in vertices, triangles, bones or morph names.
+    pub fn between(a: &Body, b: &Body, t: f64) -> Result<Body> {
+        let mismatch = |what: &str| {
+            let text = format!("differs between the two bodies to blend ({what}); blend only bodies of one rig and body kind");
+            Error::at(Source::Value("body"), what, Kind::Mismatch, text)
+        };
+        let (sa, sb, ma, mb) = (&a.skeleton, &b.skeleton, &a.torso, &b.torso);
+        if sa.names != sb.names || sa.parents != sb.parents || sa.joint_count != sb.joint_count || sa.extra_rotations.len() != sb.extra_rotations.len() {
+            return Err(mismatch("skeleton"));
+        }
+        if ma.positions.len() != mb.positions.len() || ma.indices != mb.indices || ma.uvs != mb.uvs {
+            return Err(mismatch("torso"));
+        }
+        if a.morphs.len() != b.morphs.len() || a.morphs.iter().zip(&b.morphs).any(|(p, q)| p.name != q.name) {
+            return Err(mismatch("morphs"));
+        }
+        if t <= 0.0 {
+            return Ok(a.clone());
+        }
+        if t >= 1.0 {
+            return Ok(b.clone());
+        }
+        let tf = t as f32;
+        let skeleton = Skeleton {
+            offsets: sa.offsets.iter().zip(&sb.offsets).map(|(p, q)| p.lerp(*q, t)).collect(),
+            root_rotation: sa.root_rotation.slerp(sb.root_rotation, t),
+            extra_rotations: sa.extra_rotations.iter().zip(&sb.extra_rotations).map(|(p, q)| p.slerp(*q, t)).collect(),
+            ..sa.clone()
+        };
+        let (joints, weights) = (0..ma.positions.len()).map(|i| blend_influences((ma.joints[i], ma.weights[i]), (mb.joints[i], mb.weights[i]), tf)).unzip();
+        let torso = TorsoMesh {
+            positions: ma.positions.iter().zip(&mb.positions).map(|(p, q)| p.lerp(*q, tf)).collect(),
+            normals: ma.normals.iter().zip(&mb.normals).map(|(p, q)| p.lerp(*q, tf).normalize_or(*p)).collect(),
+            uvs: ma.uvs.clone(),
+            indices: ma.indices.clone(),
+            joints,
+            weights,
+        };
+        let morphs = a.morphs.iter().zip(&b.morphs).map(|(p, q)| blend_morph(p, q, tf)).collect();
+        Ok(Body { skeleton, torso, morphs })
+    }
+}
+
+/// One vertex's skin influences `t` of the way from `a` to `b`: the weights of each node summed over
+/// both, the four largest kept (ties to the lower node) and normalized to 1; unused slots node 0, weight 0.
+fn blend_influences(a: ([u16; 4], [f32; 4]), b: ([u16; 4], [f32; 4]), t: f32) -> ([u16; 4], [f32; 4]) {
+    let mut all: Vec<(u16, f32)> = Vec::with_capacity(8);
+    for (joints, weights, f) in [(a.0, a.1, 1.0 - t), (b.0, b.1, t)] {
+        for (j, w) in joints.into_iter().zip(weights).filter(|(_, w)| *w > 0.0) {
+            match all.iter_mut().find(|(k, _)| *k == j) {
+                Some(e) => e.1 += f * w,
+                None => all.push((j, f * w)),
+            }
+        }
+    }
+    all.sort_by(|p, q| q.1.total_cmp(&p.1).then(p.0.cmp(&q.0)));
+    all.truncate(4);
+    let sum: f32 = all.iter().map(|e| e.1).sum();
+    let (mut joints, mut weights) = ([0u16; 4], [0f32; 4]);
+    for (k, (j, w)) in all.into_iter().enumerate() {
+        joints[k] = j;
+        weights[k] = w / sum;
+    }
+    (joints, weights)
+}
+
+/// The morph `t` of the way from `a` to `b` (one name): over the union of their vertices, a vertex
+/// missing from one counting as offset 0 there.
+fn blend_morph(a: &Morph, b: &Morph, t: f32) -> Morph {
+    let (mut indices, mut offsets) = (Vec::with_capacity(a.indices.len().max(b.indices.len())), Vec::new());
+    let (mut i, mut k) = (0, 0);
+    while i < a.indices.len() || k < b.indices.len() {
+        let (ia, ib) = (a.indices.get(i).copied().unwrap_or(u32::MAX), b.indices.get(k).copied().unwrap_or(u32::MAX));
+        let v = ia.min(ib);
+        let oa = if ia == v {
+            i += 1;
+            a.offsets[i - 1]
+        } else {
+            glam::Vec3::ZERO
+        };
+        let ob = if ib == v {
+            k += 1;
+            b.offsets[k - 1]
+        } else {
+            glam::Vec3::ZERO
+        };
+        indices.push(v);
+        offsets.push(oa.lerp(ob, t));
+    }
+    Morph { name: a.name.clone(), indices, offsets }
 }
 
 /// The corrective and breathing morphs of smooth skin (none for slices).
@@ -355,5 +450,46 @@ fn check_animation(at: &FieldPath, anim: &Animation, n: usize, rig: &str, out: &
         out.push(Problem::new(at.field("breath"), Kind::Mismatch, format!("holds {} weights for {f} keys; give one per key or none", anim.breath.len())));
     } else if let Some(k) = anim.breath.iter().position(|b| !(b.is_finite() && (0.0..=1.0).contains(b))) {
         out.push(Problem::new(at.field("breath").index(k), Kind::OutOfRange, "must be a weight from 0 to 1"));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blended_influences_keep_the_four_largest_and_sum_to_one() {
+        let a = ([1, 2, 3, 4], [0.4, 0.3, 0.2, 0.1]);
+        let b = ([5, 1, 0, 0], [0.6, 0.4, 0.0, 0.0]);
+        let (j, w) = blend_influences(a, b, 0.5);
+        // Node 1: 0.2 + 0.2, node 5: 0.3, node 2: 0.15, node 3: 0.1; node 4 (0.05) is dropped.
+        assert_eq!(j, [1, 5, 2, 3]);
+        let sum: f32 = [0.4, 0.3, 0.15, 0.1].iter().sum();
+        for (got, want) in w.iter().zip([0.4, 0.3, 0.15, 0.1]) {
+            assert!((got - want / sum).abs() < 1e-6, "{w:?}");
+        }
+    }
+
+    #[test]
+    fn a_blended_morph_covers_both_vertex_sets() {
+        let a = Morph { name: "m".into(), indices: vec![1, 4], offsets: vec![glam::Vec3::X, glam::Vec3::Y] };
+        let b = Morph { name: "m".into(), indices: vec![2, 4], offsets: vec![glam::Vec3::Z, glam::Vec3::X] };
+        let m = blend_morph(&a, &b, 0.25);
+        assert_eq!(m.indices, [1, 2, 4]);
+        assert_eq!(m.offsets, [glam::Vec3::X * 0.75, glam::Vec3::Z * 0.25, glam::Vec3::new(0.25, 0.75, 0.0)]);
+    }
+
+    #[test]
+    fn bodies_that_differ_in_layout_do_not_blend() {
+        let rig = Rig::resolve("female-5").unwrap();
+        let a = Body::build(&rig, SkinMode::Smooth, BodyKind::Torso).unwrap();
+        let mut b = a.clone();
+        b.morphs.pop();
+        let e = Body::between(&a, &b, 0.5).unwrap_err().to_string();
+        assert!(e.contains("morphs") && e.contains("one rig and body kind"), "{e}");
+        let same = Body::between(&a, &a, 0.5).unwrap();
+        assert_eq!(same.torso.indices, a.torso.indices);
+        let worst = same.torso.positions.iter().zip(&a.torso.positions).map(|(p, q)| (*p - *q).length()).fold(0.0f32, f32::max);
+        assert!(worst < 1e-6, "{worst}");
     }
 }

@@ -120,6 +120,11 @@ pub struct Manifest {
     /// `figure` (default: the whole body) or `torso` (the figure's torso, cut and capped).
     #[serde(default)]
     pub body: Option<String>,
+    /// Metres between anchor statures (0.001 to 0.1; smooth skin only; default: none, every body built
+    /// at its own stature): bodies are built at the rig's own stature plus whole multiples of this, and
+    /// a stature between two is blended from their bodies ([`Body::between`]); see [`Settings::anchors`].
+    #[serde(default)]
+    pub anchor_spacing: Option<f64>,
     /// Explicit jobs.
     #[serde(default)]
     pub entries: Vec<Entry>,
@@ -155,6 +160,12 @@ pub struct Settings {
     pub extensions: crate::bend::ExtensionSpec,
     /// Which body the assets carry.
     pub body: BodyKind,
+    /// Metres between anchor statures, or `None` to build every body at its own stature. With a
+    /// spacing `h`, a job at stature `s` between the anchors `s₀ + k·h` and `s₀ + (k + 1)·h` (`s₀` the
+    /// rig's own stature, the weight the job's) gets the body blended between theirs, each anchor built
+    /// once for all its jobs: far cheaper when many statures share a rig, and close (at 2 cm, 0.02 mm on
+    /// average in the mesh and 0.7 mm at most, see BENCHMARKS.md) to the body built at `s` itself, which a job on an anchor gets.
+    pub anchors: Option<f64>,
 }
 
 /// A 1-based shard `index` of `count`.
@@ -272,7 +283,21 @@ impl Manifest {
             Some("torso") => BodyKind::TorsoCut,
             Some(other) => return Err(Error::invalid(file, "body", format!("`{other}` is not `figure` or `torso`"))),
         };
-        Ok(Settings { fps, length, skin, extensions, body })
+        let anchors = match self.anchor_spacing {
+            None => None,
+            Some(h) if !(h.is_finite() && (0.001..=0.1).contains(&h)) => {
+                return Err(Error::invalid(file, "anchor_spacing", format!("{} m must be between 0.001 and 0.1", crate::show::short(h))));
+            }
+            Some(_) if skin == SkinMode::Slices => {
+                return Err(Error::invalid(
+                    file,
+                    "anchor_spacing",
+                    "blends smooth skin only (a blend of rigid slices is not rigid); remove it or use \"skin\": \"smooth\"",
+                ));
+            }
+            Some(h) => Some(h),
+        };
+        Ok(Settings { fps, length, skin, extensions, body, anchors })
     }
 
     /// Expands the matrix and the entries into jobs, in a fixed order; checks names, formats,
@@ -481,7 +506,8 @@ fn run_job_on(job: &Job, settings: &Settings, dir: &Path, body: &mut Option<Body
 /// Runs every job in parallel over the cores, calling `done` after each (from any thread); returns the
 /// results in job order. One failing job never stops the others. Jobs of the same rig, stature and
 /// weight run one after the other on one body, built once (the settings' skin and body kind are
-/// every job's).
+/// every job's); with [`Settings::anchors`], that body is blended from the two anchors round its
+/// stature, built a few at a time in stature order, each once, and dropped after its last job.
 pub fn run_all(jobs: &[Job], settings: &Settings, dir: &Path, done: &(dyn Fn(&JobResult) + Sync)) -> Vec<JobResult> {
     let mut groups: Vec<Vec<usize>> = Vec::new();
     let mut of_key: HashMap<(&str, Option<u64>, Option<u64>), usize> = HashMap::new();
@@ -493,21 +519,92 @@ pub fn run_all(jobs: &[Job], settings: &Settings, dir: &Path, done: &(dyn Fn(&Jo
         });
         groups[g].push(i);
     }
-    let mut results: Vec<(usize, JobResult)> = groups
-        .par_iter()
-        .flat_map_iter(|group| {
-            let mut body = None;
-            group
-                .iter()
-                .map(|&i| {
-                    let outcome = run_job_on(&jobs[i], settings, dir, &mut body);
-                    let r = JobResult { job: jobs[i].clone(), outcome };
-                    done(&r);
-                    (i, r)
-                })
-                .collect::<Vec<_>>()
-        })
-        .collect();
+    let plans: Vec<Option<Between>> = groups.iter().map(|g| settings.anchors.and_then(|h| Between::of(&jobs[g[0]], h))).collect();
+    let run = |g: usize, mut body: Option<Body>| {
+        groups[g]
+            .iter()
+            .map(|&i| {
+                let outcome = run_job_on(&jobs[i], settings, dir, &mut body);
+                let r = JobResult { job: jobs[i].clone(), outcome };
+                done(&r);
+                (i, r)
+            })
+            .collect::<Vec<_>>()
+    };
+    let (mut pending, exact): (Vec<usize>, Vec<usize>) = (0..groups.len()).partition(|&g| plans[g].is_some());
+    let mut results: Vec<(usize, JobResult)> = exact.par_iter().flat_map_iter(|&g| run(g, None)).collect();
+    // The anchors in (rig, weight, stature) order: each chunk's bodies serve the jobs between them and
+    // the anchors before; an anchor is dropped once every job between it and its neighbours is done.
+    let mut users: HashMap<AnchorKey, usize> = HashMap::new();
+    for key in plans.iter().flatten().flat_map(Between::keys) {
+        *users.entry(key).or_default() += 1;
+    }
+    let mut keys: Vec<AnchorKey> = users.keys().cloned().collect();
+    keys.sort_by(|a, b| (&a.0, a.1).cmp(&(&b.0, b.1)).then(f64::from_bits(a.2).total_cmp(&f64::from_bits(b.2))));
+    let mut built: HashMap<AnchorKey, Option<Body>> = HashMap::new();
+    for chunk in keys.chunks(ANCHOR_CHUNK) {
+        built.extend(chunk.par_iter().map(|key| (key.clone(), anchor_body(key, settings))).collect::<Vec<_>>());
+        let (ready, rest): (Vec<usize>, Vec<usize>) =
+            pending.iter().partition(|&&g| plans[g].as_ref().is_some_and(|p| p.keys().iter().all(|k| built.contains_key(k))));
+        results.par_extend(ready.par_iter().flat_map_iter(|&g| {
+            let p = plans[g].as_ref().expect("planned");
+            let [a, b] = p.keys().map(|k| built[&k].as_ref());
+            // Without both anchors, or when they do not blend (the shoulder girdle rides on another
+            // vertebra in each), the job builds its own body (and reports any error of its own).
+            run(g, a.zip(b).and_then(|(a, b)| Body::between(a, b, p.t).ok()))
+        }));
+        for key in ready.iter().flat_map(|&g| plans[g].as_ref().expect("planned").keys()) {
+            let left = users.get_mut(&key).expect("counted");
+            *left -= 1;
+            if *left == 0 {
+                built.remove(&key);
+            }
+        }
+        pending = rest;
+    }
     results.sort_by_key(|r| r.0);
     results.into_iter().map(|r| r.1).collect()
+}
+
+/// How many anchor bodies a batch builds at a time (in parallel), besides those still needed.
+const ANCHOR_CHUNK: usize = 8;
+
+/// Which anchor bodies a body is blended from: the rig, the job's weight, the anchors' statures
+/// (metres) and how far along from the lower one (0 to 1, exclusive).
+#[derive(Clone, Debug, PartialEq)]
+struct Between {
+    rig: String,
+    weight: Option<f64>,
+    statures: [f64; 2],
+    t: f64,
+}
+
+/// An anchor body's key: the rig, its weight's and its stature's bits.
+type AnchorKey = (String, Option<u64>, u64);
+
+impl Between {
+    /// The anchors of `job`'s body at spacing `h` (metres), or `None` when the job gives no stature,
+    /// its rig does not resolve (the job reports why) or its stature is an anchor's (within 1 µm).
+    fn of(job: &Job, h: f64) -> Option<Between> {
+        let s = job.stature?;
+        let own = Rig::resolve(&job.rig).ok()?.anthropometry.stature;
+        let k = ((s - own) / h).floor();
+        let lo = own + k * h;
+        let t = (s - lo) / h;
+        if t * h < 1e-6 || (1.0 - t) * h < 1e-6 {
+            return None;
+        }
+        Some(Between { rig: job.rig.clone(), weight: job.weight, statures: [lo, own + (k + 1.0) * h], t })
+    }
+
+    fn keys(&self) -> [AnchorKey; 2] {
+        self.statures.map(|s| (self.rig.clone(), self.weight.map(f64::to_bits), s.to_bits()))
+    }
+}
+
+/// The body of an anchor, or `None` when it cannot be built (e.g. its stature and weight leave the
+/// rig's data).
+fn anchor_body(key: &AnchorKey, settings: &Settings) -> Option<Body> {
+    let rig = Rig::resolve(&key.0).ok()?.with_body(Some(f64::from_bits(key.2)), key.1.map(f64::from_bits), &key.0).ok()?;
+    Body::build(&rig, settings.skin, settings.body).ok()
 }

@@ -188,3 +188,62 @@ fn jobs_sharing_a_body_write_what_bake_writes_alone() {
     }
     assert_eq!(listing(&out).len(), 4, "{:?}", listing(&out));
 }
+
+/// With `anchor_spacing`, a stature on an anchor gets the body built there (the file byte-identical to
+/// the exact batch's) and one between anchors the blend of theirs: close to the body built at that
+/// stature (0.1 mm in the mesh, 1 mm in the bones), its morphs the same names.
+#[test]
+fn anchored_statures_blend_the_bodies_of_their_anchors() {
+    use spinerig::asset::{Body, BodyKind};
+    use spinerig::torso::SkinMode;
+    let rig = spinerig::rig::Rig::resolve("female-5").unwrap();
+    let own = rig.anthropometry.stature;
+    let (h, t) = (0.02, 0.35);
+    let between = own + t * h;
+    let dir = tempfile::tempdir().unwrap();
+    let statures = format!("[{own}, {between}, {}]", own + h);
+    let exact = write(dir.path(), "exact.json", &format!(r#"{{"rigs": ["female-5"], "statures": {statures}, "clips": ["breathing"], "fps": 10}}"#));
+    let anchored = write(
+        dir.path(),
+        "anchored.json",
+        &format!(r#"{{"rigs": ["female-5"], "statures": {statures}, "clips": ["breathing"], "fps": 10, "anchor_spacing": {h}}}"#),
+    );
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    run_ok(&["batch", &exact, "-o", a.to_str().unwrap(), "--quiet"]);
+    run_ok(&["batch", &anchored, "-o", b.to_str().unwrap(), "--quiet"]);
+    let names = listing(&a);
+    assert_eq!(names, listing(&b));
+    assert_eq!(names.len(), 3, "{names:?}");
+    let same: Vec<bool> = names.iter().map(|n| std::fs::read(a.join(n)).unwrap() == std::fs::read(b.join(n)).unwrap()).collect();
+    // Names sort by stature: the anchors' files are the exact ones, the blend's is not.
+    assert_eq!(same, [true, false, true], "{names:?}");
+
+    let body = |s: f64| Body::build(&rig.with_body(Some(s), None, "f").unwrap(), SkinMode::Smooth, BodyKind::Figure).unwrap();
+    let (lo, hi, mid) = (body(own), body(own + h), body(between));
+    let blend = Body::between(&lo, &hi, t).unwrap();
+    let worst = |p: &[glam::Vec3], q: &[glam::Vec3]| p.iter().zip(q).map(|(a, b)| (*a - *b).length()).fold(0.0f32, f32::max);
+    let apart = worst(&lo.torso.positions, &hi.torso.positions);
+    let error = worst(&blend.torso.positions, &mid.torso.positions);
+    assert!(apart > 0.005, "the anchors' bodies differ by {apart} m");
+    assert!(error < 1e-4, "the blend is {error} m from the body built at its stature");
+    let bones = blend.skeleton.offsets.iter().zip(&mid.skeleton.offsets).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max);
+    assert!(bones < 1e-3, "a bone of the blend is {bones} m from the built body's");
+    let names = |b: &Body| b.morphs.iter().map(|m| m.name.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&blend), names(&mid));
+    for w in &blend.torso.weights {
+        assert!((w.iter().sum::<f32>() - 1.0).abs() < 1e-5, "{w:?}");
+    }
+    assert!(Body::between(&lo, &hi, 0.0).unwrap().torso.positions == lo.torso.positions);
+    assert!(Body::between(&lo, &hi, 1.0).unwrap().torso.positions == hi.torso.positions);
+}
+
+#[test]
+fn anchor_spacing_is_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    for (extra, says) in [(r#""anchor_spacing": 0.5"#, "anchor_spacing"), (r#""anchor_spacing": 0.02, "skin": "slices""#, "smooth skin only")] {
+        let m = write(dir.path(), "m.json", &format!(r#"{{"rigs": ["female-5"], "statures": [1.6], "clips": ["breathing"], {extra}}}"#));
+        let o = run(&["batch", &m, "-o", dir.path().join("out").to_str().unwrap(), "--quiet"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(says) && err.contains("m.json"), "{err}");
+    }
+}
