@@ -61,7 +61,8 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     let nv = mesh.positions.len();
     let neighbours = vertex_neighbours_cached(nv, &mesh.indices);
     let bind = skel.pose_world(&rig.rest_pose());
-    let topology = topology_cached(&mesh.positions, &mesh.indices);
+    let weld = crate::meshcheck::weld(&mesh.positions);
+    let topology = topology_cached(&weld, &mesh.indices);
     let normals_of = |p: &[Vec3]| crate::meshcheck::face_normals(p, &mesh.indices);
     let checked: Vec<Vec<Angles>> = FIGURE_TARGETS
         .iter()
@@ -71,7 +72,7 @@ pub fn build(rig: &Rig, skel: &Skeleton, mesh: &TorsoMesh) -> Vec<Morph> {
     let mut mask = vec![1.0; nv];
     // What does not depend on the damping mask (supports, plain skinning at each limit, its volume
     // change) is prepared once per shape; each fit only redoes the masked amplitude and the scale.
-    let fitting = Fitting::new(rig, skel, mesh, &neighbours);
+    let fitting = Fitting::new(rig, skel, mesh, &neighbours, weld);
     let prepared: Vec<Prepared> = (0..rig.len()).into_par_iter().flat_map_iter(|j| fitting.prepare(j)).collect();
     let reachable = reachable_triangles(mesh, &prepared);
     let check = Check { rig, mesh, topology: &topology, bind_normals: &normals_of(&mesh.positions), reachable: &reachable };
@@ -335,8 +336,9 @@ struct Fit {
 }
 
 impl<'a> Fitting<'a> {
-    /// The fit of `mesh`'s shapes, `neighbours` being its vertices' ([`vertex_neighbours`]).
-    fn new(rig: &'a Rig, skel: &'a Skeleton, mesh: &'a TorsoMesh, neighbours: &[Vec<u32>]) -> Fitting<'a> {
+    /// The fit of `mesh`'s shapes, `neighbours` being its vertices' ([`vertex_neighbours`]) and `weld`
+    /// its vertices' welds ([`crate::meshcheck::weld`] of its positions).
+    fn new(rig: &'a Rig, skel: &'a Skeleton, mesh: &'a TorsoMesh, neighbours: &[Vec<u32>], weld: Vec<u32>) -> Fitting<'a> {
         let nv = mesh.positions.len();
         let bind = skel.pose_world(&rig.rest_pose());
         let mut triangles_of = vec![Vec::new(); nv];
@@ -347,7 +349,7 @@ impl<'a> Fitting<'a> {
                 }
             }
         }
-        let welded = Welded::new(mesh, neighbours, &triangles_of);
+        let welded = Welded::new(mesh, weld, neighbours, &triangles_of);
         let bind_inv: Vec<DAffine3> = bind.iter().map(|b| b.inverse()).collect();
         let rest_skinning: Vec<DAffine3> = bind.iter().zip(&bind_inv).map(|(w, b)| *w * *b).collect();
         let rest_bent: Vec<Vec3> = (0..mesh.positions.len()).map(|i| skin_vertex(mesh, mesh.positions[i], i, &rest_skinning)).collect();
@@ -605,12 +607,11 @@ struct Welded {
 }
 
 impl Welded {
-    /// The welds of `mesh`, given its vertices' `neighbours` and `triangles_of` (increasing). A weld's
-    /// normal is its vertex's where every twin has the same, else their normalized sum.
-    fn new(mesh: &TorsoMesh, neighbours: &[Vec<u32>], triangles_of: &[Vec<u32>]) -> Welded {
+    /// The welds of `mesh` (`weld`: each vertex's, [`crate::meshcheck::weld`] of its positions), given
+    /// its vertices' `neighbours` and `triangles_of` (increasing). A weld's normal is its vertex's where
+    /// every twin has the same, else their normalized sum.
+    fn new(mesh: &TorsoMesh, weld: Vec<u32>, neighbours: &[Vec<u32>], triangles_of: &[Vec<u32>]) -> Welded {
         let nv = mesh.positions.len();
-        let mut first: std::collections::HashMap<[u32; 3], u32> = std::collections::HashMap::with_capacity(nv);
-        let weld: Vec<u32> = mesh.positions.iter().enumerate().map(|(i, p)| *first.entry(p.to_array().map(f32::to_bits)).or_insert(i as u32)).collect();
         let mut count = vec![0u32; nv + 1];
         for &w in &weld {
             count[w as usize + 1] += 1;
@@ -780,22 +781,20 @@ fn window(x: f64) -> f64 {
     if x.abs() >= 1.0 { 0.0 } else { (std::f64::consts::FRAC_PI_2 * x).cos().powi(2) }
 }
 
-/// [`crate::meshcheck::Topology::new`], kept for the last mesh seen: a mesh with the same triangles
-/// whose vertices weld the same way (bit-identical positions, as there) has the same topology.
-fn topology_cached(positions: &[Vec3], indices: &[u32]) -> std::sync::Arc<crate::meshcheck::Topology> {
+/// [`crate::meshcheck::Topology::welded`] of a mesh's `weld` (its vertices' welds) and triangles,
+/// kept for the last mesh seen: a mesh with the same triangles whose vertices weld the same way has
+/// the same topology.
+fn topology_cached(weld: &[u32], indices: &[u32]) -> std::sync::Arc<crate::meshcheck::Topology> {
     type Cached = (Vec<u32>, Vec<u32>, std::sync::Arc<crate::meshcheck::Topology>);
     static LAST: std::sync::Mutex<Option<Cached>> = std::sync::Mutex::new(None);
-    // Each vertex's weld: the lowest index with its position.
-    let mut first: std::collections::HashMap<[u32; 3], u32> = std::collections::HashMap::with_capacity(positions.len());
-    let weld: Vec<u32> = positions.iter().enumerate().map(|(i, p)| *first.entry(p.to_array().map(f32::to_bits)).or_insert(i as u32)).collect();
     if let Some((w, idx, topology)) = LAST.lock().expect("topology cache").as_ref()
-        && *w == weld
+        && w == weld
         && idx == indices
     {
         return topology.clone();
     }
-    let topology = std::sync::Arc::new(crate::meshcheck::Topology::new(positions, indices));
-    *LAST.lock().expect("topology cache") = Some((weld, indices.to_vec(), topology.clone()));
+    let topology = std::sync::Arc::new(crate::meshcheck::Topology::welded(weld, indices));
+    *LAST.lock().expect("topology cache") = Some((weld.to_vec(), indices.to_vec(), topology.clone()));
     topology
 }
 
@@ -938,7 +937,7 @@ mod tests {
         let skel = Skeleton::from_rig(&rig);
         let mesh = TorsoMesh::build(&rig, &skel, SkinMode::Smooth);
         let neighbours = vertex_neighbours(mesh.positions.len(), &mesh.indices);
-        let fitting = Fitting::new(&rig, &skel, &mesh, &neighbours);
+        let fitting = Fitting::new(&rig, &skel, &mesh, &neighbours, crate::meshcheck::weld(&mesh.positions));
         let j = rig.len() / 2;
         let [p, _] = fitting.prepare(j);
         let ones = vec![1.0; mesh.positions.len()];

@@ -20,6 +20,20 @@ pub struct Topology {
     adjacent: Vec<(u32, u32)>,
 }
 
+/// Each vertex's weld: the lowest index of a vertex at its position, bit for bit (found by sorting
+/// the bit patterns).
+pub fn weld(positions: &[Vec3]) -> Vec<u32> {
+    let mut order: Vec<([u32; 3], u32)> = positions.iter().enumerate().map(|(i, p)| (p.to_array().map(f32::to_bits), i as u32)).collect();
+    order.sort_unstable();
+    let mut weld = vec![0u32; positions.len()];
+    for group in order.chunk_by(|a, b| a.0 == b.0) {
+        for &(_, i) in group {
+            weld[i as usize] = group[0].1;
+        }
+    }
+    weld
+}
+
 /// The defects of a deformed mesh relative to its bind mesh.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Quality {
@@ -37,15 +51,12 @@ impl Topology {
     /// The topology of `indices` (a triangle list) over `positions` (the bind pose, any unit): vertices
     /// with bit-identical positions are one vertex, so split UV seams do not open the surface.
     pub fn new(positions: &[Vec3], indices: &[u32]) -> Topology {
-        // Welding by sorting the bit patterns: each vertex gets the lowest index of its position.
-        let mut order: Vec<([u32; 3], u32)> = positions.iter().enumerate().map(|(i, p)| (p.to_array().map(f32::to_bits), i as u32)).collect();
-        order.sort_unstable();
-        let mut weld = vec![0u32; positions.len()];
-        for group in order.chunk_by(|a, b| a.0 == b.0) {
-            for &(_, i) in group {
-                weld[i as usize] = group[0].1;
-            }
-        }
+        Topology::welded(&weld(positions), indices)
+    }
+
+    /// The topology of `indices` (a triangle list) over vertices welded by `weld` (per vertex, its
+    /// weld's vertex, as [`weld`] gives).
+    pub fn welded(weld: &[u32], indices: &[u32]) -> Topology {
         let tris: Vec<[u32; 3]> = indices.chunks_exact(3).map(|t| [weld[t[0] as usize], weld[t[1] as usize], weld[t[2] as usize]]).collect();
         // Edges (welded, lower id first) with their triangle, sorted: the triangles of one edge are adjacent.
         let mut edges: Vec<(u64, u32)> = Vec::with_capacity(3 * tris.len());
