@@ -128,19 +128,17 @@ impl Topology {
         let boxes: Vec<Aabb> = (0..self.tris.len()).map(|t| aabb(&corners(positions, indices, t))).collect();
         let grid = Grid::new(positions, indices, &boxes);
         // With `touching`, only the cells a marked triangle covers can hold a pair to test.
-        let marked = touching.map(|m| grid.marked(boxes.iter().zip(m).filter(|(_, m)| **m).map(|(b, _)| b)));
+        let spans: Vec<Span> = boxes.iter().map(|b| grid.span(b)).collect();
+        let marked = touching.map(|m| grid.marked(spans.iter().zip(m).filter(|(_, m)| **m).map(|(s, _)| s)));
         let keep = |c: u32| marked.as_ref().is_none_or(|m| is_marked(m, c));
-        let (start, list) = grid.by_cell(boxes.iter().enumerate().map(|(t, b)| (t as u32, b)), keep);
-        let low: Vec<glam::IVec3> = boxes.iter().map(|b| grid.cell_of(b.0)).collect();
-        let cell = CellTest { topology: self, grid: &grid, boxes: &boxes, low: &low, positions, indices, group, touching };
-        let (mut out, mut ts) = (Vec::new(), Vec::new());
+        let (start, list) = grid.by_cell(spans.iter().enumerate().map(|(t, s)| (t as u32, s)), keep);
+        let cell = CellTest { topology: self, grid: &grid, boxes: &boxes, spans: &spans, positions, indices, group, touching };
+        let (mut out, mut sweep) = (Vec::new(), Sweep::default());
         for c in 0..start.len() - 1 {
             if start[c] == start[c + 1] {
                 continue;
             }
-            ts.clear();
-            ts.extend_from_slice(&list[start[c] as usize..start[c + 1] as usize]);
-            cell.pairs(c as u32, &mut ts, &mut out);
+            cell.pairs(c as u32, list[start[c] as usize..start[c + 1] as usize].iter().copied(), &mut sweep, &mut out);
         }
         out.sort_unstable();
         out
@@ -155,10 +153,11 @@ impl Topology {
     }
 
     /// Whether triangles `a` and `b` share a (welded) vertex.
-    #[inline]
+    #[inline(always)]
     fn share_vertex(&self, a: usize, b: usize) -> bool {
         let (ta, tb) = (self.tris[a], self.tris[b]);
-        ta.iter().any(|v| tb.contains(v))
+        // Without branches: most pairs tested share one (neighbours' boxes overlap).
+        ta.iter().fold(false, |any, v| any | (*v == tb[0]) | (*v == tb[1]) | (*v == tb[2]))
     }
 }
 
@@ -173,8 +172,8 @@ struct CellTest<'a> {
     topology: &'a Topology,
     grid: &'a Grid,
     boxes: &'a [Aabb],
-    /// The cell of each box's low corner.
-    low: &'a [glam::IVec3],
+    /// The cells each box covers.
+    spans: &'a [Span],
     positions: &'a [Vec3],
     indices: &'a [u32],
     group: Option<&'a [Option<u32>]>,
@@ -182,61 +181,114 @@ struct CellTest<'a> {
 }
 
 impl CellTest<'_> {
-    /// Whether triangles `a < b`, found together in grid cell `key`, intersect and this cell is where
-    /// the pair is tested (the one holding the low corner of the boxes' overlap); pairs sharing a
-    /// vertex are not tested.
-    #[inline]
+    /// Whether triangles `a < b`, whose boxes overlap, found together in grid cell `key`, intersect
+    /// and this cell is where the pair is tested (the one holding the low corner of the boxes'
+    /// overlap); pairs sharing a vertex are not tested.
+    #[inline(always)]
     fn crosses(&self, key: u32, a: usize, b: usize) -> bool {
-        if !overlap(&self.boxes[a], &self.boxes[b]) || self.topology.share_vertex(a, b) {
+        if self.topology.share_vertex(a, b) {
             return false;
         }
         // Cells are monotone in the point, so the overlap's low cell is the larger low cell.
-        if self.grid.number(self.low[a].max(self.low[b])) != key {
+        if self.grid.number(self.spans[a].0.max(self.spans[b].0)) != key {
             return false;
         }
         triangles_intersect(&corners(self.positions, self.indices, a), &corners(self.positions, self.indices, b))
     }
 
-    /// Adds to `out` the intersecting pairs among the triangles `ts` of cell `key` that are tested there.
-    fn pairs(&self, key: u32, ts: &mut [u32], out: &mut Vec<(u32, u32)>) {
-        let boxes = self.boxes;
-        if let Some(m) = self.touching
-            && !ts.iter().any(|&t| m[t as usize])
-        {
+    /// Adds to `out` the intersecting pairs among the triangles `ts` of cell `key` that are tested
+    /// there, each pair once (in no particular order). `sweep` is room to gather the cell's boxes in.
+    fn pairs(&self, key: u32, ts: impl Iterator<Item = u32>, sweep: &mut Sweep, out: &mut Vec<(u32, u32)>) {
+        // The cell's triangles split into the marked ones and the others, each sorted by the low x of
+        // its box: a pair needs a marked triangle and overlapping x ranges, so a sweep along x meets
+        // only those pairs (a cell can hold hundreds of small triangles, the face's).
+        let (marked, others) = (&mut sweep.marked, &mut sweep.others);
+        marked.clear();
+        others.clear();
+        for t in ts {
+            let (lo, hi) = self.boxes[t as usize];
+            let item = Item { lo, hi, t };
+            if self.touching.is_none_or(|m| m[t as usize]) { marked.push(item) } else { others.push(item) }
+        }
+        if marked.is_empty() {
             return;
         }
-        // Sweep along x in a crowded cell: one can hold hundreds of small triangles (the face), and
-        // only the pairs whose x ranges overlap need the tests below.
-        let sweep = ts.len() > 32;
-        if sweep {
-            ts.sort_unstable_by(|&p, &q| boxes[p as usize].0.x.total_cmp(&boxes[q as usize].0.x).then(p.cmp(&q)));
-        }
-        for i in 0..ts.len() {
-            let end_x = boxes[ts[i] as usize].1.x;
-            for j in i + 1..ts.len() {
-                if sweep && boxes[ts[j] as usize].0.x > end_x {
+        let by_x = |p: &Item, q: &Item| p.lo.x.total_cmp(&q.lo.x).then(p.t.cmp(&q.t));
+        marked.sort_unstable_by(by_x);
+        others.sort_unstable_by(by_x);
+        for (i, p) in marked.iter().enumerate() {
+            for q in &marked[i + 1..] {
+                if q.lo.x > p.hi.x {
                     break;
                 }
-                let (a, b) = (ts[i].min(ts[j]) as usize, ts[i].max(ts[j]) as usize);
-                if let Some(m) = self.touching
-                    && !m[a]
-                    && !m[b]
-                {
-                    continue;
+                self.test(key, p, q, out);
+            }
+        }
+        // A marked and an other triangle whose x ranges overlap: the one whose range starts first (the
+        // marked one on a tie) reaches the other's start.
+        let mut k = 0;
+        for p in marked.iter() {
+            while k < others.len() && others[k].lo.x < p.lo.x {
+                k += 1;
+            }
+            for q in &others[k..] {
+                if q.lo.x > p.hi.x {
+                    break;
                 }
-                if let Some(g) = self.group
-                    && g[a].is_some()
-                    && g[a] == g[b]
-                {
-                    continue;
+                self.test(key, p, q, out);
+            }
+        }
+        let mut k = 0;
+        for q in others.iter() {
+            while k < marked.len() && marked[k].lo.x <= q.lo.x {
+                k += 1;
+            }
+            for p in &marked[k..] {
+                if p.lo.x > q.hi.x {
+                    break;
                 }
-                if self.crosses(key, a, b) {
-                    out.push((a as u32, b as u32));
-                }
+                self.test(key, p, q, out);
             }
         }
     }
+
+    /// Adds the pair of `p` and `q` to `out` if their boxes overlap, they are not in one rigid group
+    /// and they cross, tested in cell `key`.
+    #[inline(always)]
+    fn test(&self, key: u32, p: &Item, q: &Item, out: &mut Vec<(u32, u32)>) {
+        if p.lo.cmpgt(q.hi).any() || q.lo.cmpgt(p.hi).any() {
+            return;
+        }
+        let (a, b) = (p.t.min(q.t) as usize, p.t.max(q.t) as usize);
+        if let Some(g) = self.group
+            && g[a].is_some()
+            && g[a] == g[b]
+        {
+            return;
+        }
+        if self.crosses(key, a, b) {
+            out.push((a as u32, b as u32));
+        }
+    }
 }
+
+/// A triangle of one cell, for the sweep of [`CellTest::pairs`]: its box and number.
+#[derive(Clone, Copy)]
+struct Item {
+    lo: DVec3,
+    hi: DVec3,
+    t: u32,
+}
+
+/// Room for [`CellTest::pairs`] to gather a cell's marked and other triangles in.
+#[derive(Default)]
+struct Sweep {
+    marked: Vec<Item>,
+    others: Vec<Item>,
+}
+
+/// The grid cells a box covers: those of its low and high corner, and all between.
+type Span = (glam::IVec3, glam::IVec3);
 
 /// A triangle's bounding box (low and high corner).
 type Aabb = (DVec3, DVec3);
@@ -292,41 +344,57 @@ impl Grid {
         (c.x + self.dims.x * (c.y + self.dims.y * c.z)) as u32
     }
 
-    /// The numbers of the cells box `b` covers.
-    fn cells(&self, b: &Aabb) -> impl Iterator<Item = u32> + use<'_> {
-        let (a, z) = (self.cell_of(b.0), self.cell_of(b.1));
-        (a.z..=z.z).flat_map(move |w| (a.y..=z.y).flat_map(move |y| (a.x..=z.x).map(move |x| self.number(glam::IVec3::new(x, y, w)))))
+    /// The cells box `b` covers.
+    fn span(&self, b: &Aabb) -> Span {
+        (self.cell_of(b.0), self.cell_of(b.1))
     }
 
-    /// The `triangles` (number and box) by the cells they cover where `keep` holds, as a counting
+    /// Calls `f` with the number of each cell of `span`.
+    #[inline]
+    fn for_cells(&self, (a, z): &Span, mut f: impl FnMut(u32)) {
+        for w in a.z..=z.z {
+            for y in a.y..=z.y {
+                let row = self.number(glam::IVec3::new(a.x, y, w));
+                for x in a.x..=z.x {
+                    f(row + (x - a.x) as u32);
+                }
+            }
+        }
+    }
+
+    /// The `triangles` (number and span) by the cells they cover where `keep` holds, as a counting
     /// sort: those of cell `c` are `list[start[c]..start[c + 1]]`, in the order given.
-    fn by_cell<'b>(&self, triangles: impl Iterator<Item = (u32, &'b Aabb)> + Clone, keep: impl Fn(u32) -> bool) -> (Vec<u32>, Vec<u32>) {
+    fn by_cell<'b>(&self, triangles: impl Iterator<Item = (u32, &'b Span)> + Clone, keep: impl Fn(u32) -> bool) -> (Vec<u32>, Vec<u32>) {
         let n = (self.dims.x * self.dims.y * self.dims.z) as usize;
         let mut start = vec![0u32; n + 1];
-        for (_, b) in triangles.clone() {
-            for c in self.cells(b).filter(|&c| keep(c)) {
-                start[c as usize + 1] += 1;
-            }
+        for (_, s) in triangles.clone() {
+            self.for_cells(s, |c| {
+                if keep(c) {
+                    start[c as usize + 1] += 1;
+                }
+            });
         }
         for c in 0..n {
             start[c + 1] += start[c];
         }
         let mut fill = start.clone();
         let mut list = vec![0u32; start[n] as usize];
-        for (t, b) in triangles {
-            for c in self.cells(b).filter(|&c| keep(c)) {
-                list[fill[c as usize] as usize] = t;
-                fill[c as usize] += 1;
-            }
+        for (t, s) in triangles {
+            self.for_cells(s, |c| {
+                if keep(c) {
+                    list[fill[c as usize] as usize] = t;
+                    fill[c as usize] += 1;
+                }
+            });
         }
         (start, list)
     }
 
-    /// The cells the `boxes` cover, as a bit set.
-    fn marked<'b>(&self, boxes: impl Iterator<Item = &'b Aabb>) -> Vec<u64> {
+    /// The cells the `spans` cover, as a bit set.
+    fn marked<'b>(&self, spans: impl Iterator<Item = &'b Span>) -> Vec<u64> {
         let mut bits = vec![0u64; (self.dims.x * self.dims.y * self.dims.z) as usize / 64 + 1];
-        for c in boxes.flat_map(|b| self.cells(b)) {
-            bits[c as usize / 64] |= 1 << (c % 64);
+        for s in spans {
+            self.for_cells(s, |c| bits[c as usize / 64] |= 1 << (c % 64));
         }
         bits
     }
@@ -338,7 +406,7 @@ impl Grid {
 pub struct PinnedGrid {
     grid: Grid,
     boxes: Vec<Aabb>,
-    low: Vec<glam::IVec3>,
+    spans: Vec<Span>,
     free: Vec<u32>,
     /// The triangles that are not free, by cell: those of cell `c` are `pinned[start[c]..start[c + 1]]`.
     start: Vec<u32>,
@@ -350,11 +418,11 @@ impl PinnedGrid {
     pub fn new(positions: &[Vec3], indices: &[u32], free: &[bool]) -> PinnedGrid {
         let boxes: Vec<Aabb> = (0..indices.len() / 3).map(|t| aabb(&corners(positions, indices, t))).collect();
         let grid = Grid::new(positions, indices, &boxes);
-        let fixed = boxes.iter().enumerate().filter(|(t, _)| !free[*t]).map(|(t, b)| (t as u32, b));
+        let spans: Vec<Span> = boxes.iter().map(|b| grid.span(b)).collect();
+        let fixed = spans.iter().enumerate().filter(|(t, _)| !free[*t]).map(|(t, s)| (t as u32, s));
         let (start, pinned) = grid.by_cell(fixed, |_| true);
         let free = (0..free.len() as u32).filter(|&t| free[t as usize]).collect();
-        let low = boxes.iter().map(|b| grid.cell_of(b.0)).collect();
-        PinnedGrid { grid, boxes, low, free, start, pinned }
+        PinnedGrid { grid, boxes, spans, free, start, pinned }
     }
 
     /// [`Topology::intersections_touching`] of the mesh at `positions`, where the triangles that are
@@ -363,23 +431,22 @@ impl PinnedGrid {
     pub fn intersections_touching(&mut self, topology: &Topology, positions: &[Vec3], indices: &[u32], touching: &[bool]) -> Vec<(u32, u32)> {
         for &t in &self.free {
             self.boxes[t as usize] = aabb(&corners(positions, indices, t as usize));
-            self.low[t as usize] = self.grid.cell_of(self.boxes[t as usize].0);
+            self.spans[t as usize] = self.grid.span(&self.boxes[t as usize]);
         }
-        let boxes = &self.boxes;
+        let (boxes, spans) = (&self.boxes, &self.spans);
         debug_assert!(touching.iter().enumerate().all(|(t, m)| !m || self.free.binary_search(&(t as u32)).is_ok()), "a touching triangle is pinned");
-        let marked = self.grid.marked(self.free.iter().filter(|&&t| touching[t as usize]).map(|&t| &boxes[t as usize]));
-        let (free_start, free) = self.grid.by_cell(self.free.iter().map(|&t| (t, &boxes[t as usize])), |c| is_marked(&marked, c));
+        let marked = self.grid.marked(self.free.iter().filter(|&&t| touching[t as usize]).map(|&t| &spans[t as usize]));
+        let (free_start, free) = self.grid.by_cell(self.free.iter().map(|&t| (t, &spans[t as usize])), |c| is_marked(&marked, c));
         let mut out: Vec<(u32, u32)> = Vec::new();
-        let mut ts: Vec<u32> = Vec::new();
-        let cell = CellTest { topology, grid: &self.grid, boxes, low: &self.low, positions, indices, group: None, touching: Some(touching) };
+        let mut sweep = Sweep::default();
+        let cell = CellTest { topology, grid: &self.grid, boxes, spans, positions, indices, group: None, touching: Some(touching) };
         for c in 0..free_start.len() - 1 {
             if !is_marked(&marked, c as u32) {
                 continue;
             }
-            ts.clear();
-            ts.extend_from_slice(&free[free_start[c] as usize..free_start[c + 1] as usize]);
-            ts.extend_from_slice(&self.pinned[self.start[c] as usize..self.start[c + 1] as usize]);
-            cell.pairs(c as u32, &mut ts, &mut out);
+            let free = &free[free_start[c] as usize..free_start[c + 1] as usize];
+            let pinned = &self.pinned[self.start[c] as usize..self.start[c + 1] as usize];
+            cell.pairs(c as u32, free.iter().chain(pinned).copied(), &mut sweep, &mut out);
         }
         out.sort_unstable();
         out
@@ -682,6 +749,14 @@ mod tests {
             let touching: Vec<bool> = free.iter().enumerate().map(|(t, f)| *f && (t + step) % 3 != 0).collect();
             let want = topology.intersections_touching(&pos, &all, None, Some(&touching));
             assert_eq!(grid.intersections_touching(&topology, &pos, &all, &touching), want, "step {step}");
+            // Both sweeps of the grid's cells meet every pair the test of one pair finds.
+            let n = all.len() / 3;
+            let every: Vec<(u32, u32)> = (0..n)
+                .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
+                .filter(|&(a, b)| (touching[a] || touching[b]) && topology.pair_intersects(&pos, &all, a, b))
+                .map(|(a, b)| (a as u32, b as u32))
+                .collect();
+            assert_eq!(want, every, "step {step}");
             found += want.len();
         }
         assert!(found > 20, "the cubes should cross: {found} pairs");
