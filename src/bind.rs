@@ -63,15 +63,33 @@ pub struct BindOptions {
     /// (0 = a hard seam, 1 = the whole segment) at the back and sides; the front blends over the whole
     /// segment whatever it is (unless 0).
     pub seam: f64,
+    /// The most the belly may lie in front of a lumbar vertebral body, in lengths of its segment
+    /// (`None`: no limit): where it lies farther, the whole chain moves forward until it does not
+    /// (flexion compresses the front in proportion). The built-in figure uses [`LUMBAR_FRONT`].
+    pub lumbar_front: Option<f64>,
 }
 
 impl BindOptions {
     /// Options for `rig`: smooth skin, its back depth, sacrum at the lowest spine bone, its head height,
     /// seams blended over 0.8 of a segment.
     pub fn for_rig(rig: &Rig) -> BindOptions {
-        BindOptions { mode: SkinMode::Smooth, back_depth: rig.anthropometry.back_depth, sacrum_height: None, head_site: None, seam: 0.8 }
+        BindOptions {
+            mode: SkinMode::Smooth,
+            back_depth: rig.anthropometry.back_depth,
+            sacrum_height: None,
+            head_site: None,
+            seam: 0.8,
+            lumbar_front: Some(LUMBAR_FRONT),
+        }
     }
 }
+
+/// The most the belly lies in front of a lumbar vertebral body, in lengths of its segment
+/// ([`BindOptions::lumbar_front`]; a ratio): deep flexion compresses the front of each seam by its
+/// flexion times that depth over the segment's length, so a body deep for its spine's length (a short
+/// one keeps more of its girth than of its height) folded its belly in the roll. The chain moves 0–2.6 cm
+/// forward on the built-in rigs and on adult-average re-sized over 1.45–1.95 m.
+pub const LUMBAR_FRONT: f64 = 3.7;
 
 /// The result of [`bind`].
 #[derive(Clone, Debug, PartialEq)]
@@ -289,6 +307,9 @@ pub fn place(character: &Character, spine: &[usize], rig: &Rig, opts: &BindOptio
     let root_y = opts.sacrum_height.unwrap_or(base.y);
     skel.offsets[0] = DVec3::new(base.x, root_y, base.z);
     fit_chain(&mut skel, rig, mesh, &spine_weight, opts.back_depth)?;
+    if let Some(ratio) = opts.lumbar_front {
+        skel.offsets[0].z += lumbar_shift(&skel, rig, mesh, &spine_weight, ratio);
+    }
     let rest = rig.rest_pose();
     let mut world = skel.pose_world(&rest);
     let n = skel.joint_count;
@@ -366,6 +387,35 @@ fn fit_chain(skel: &mut Skeleton, rig: &Rig, mesh: &SkinnedMesh, spine_weight: &
         }
     }
     Ok(())
+}
+
+/// How far forward (metres, ≥ 0) the chain must move so that the belly lies at most `ratio` segment
+/// lengths in front of every lumbar vertebral body (labels `L…`; the belly = the most anterior
+/// spine-weighted vertex within 2 cm of the body's height and 5 cm of its side-to-side position).
+fn lumbar_shift(skel: &Skeleton, rig: &Rig, mesh: &SkinnedMesh, spine_weight: &[f64], ratio: f64) -> f64 {
+    let world = skel.pose_world(&rig.rest_pose());
+    let mut shift: f64 = 0.0;
+    for vtx in 0..rig.joints.len().saturating_sub(1) {
+        if !rig.vertebrae[vtx].name.starts_with('L') {
+            continue;
+        }
+        let (node, local) = skel.vertebra_center(rig, vtx);
+        let c = world[node].transform_point3(local);
+        // The vertebra lies between its joint (node + 1) and the one below (node).
+        let segment = (world[node + 1].translation - world[node].translation).length();
+        let cf = c.as_vec3();
+        let front = mesh
+            .positions
+            .iter()
+            .zip(spine_weight)
+            .filter(|(p, s)| **s >= 0.5 && (p.y - cf.y).abs() < 0.02 && (p.x - cf.x).abs() < 0.05 && p.z > cf.z)
+            .map(|(p, _)| f64::from(p.z))
+            .max_by(f64::total_cmp);
+        if let Some(front) = front {
+            shift = shift.max(front - c.z - ratio * segment);
+        }
+    }
+    shift
 }
 
 /// Appends every non-spine bone to `skel` as a node after `head` with its world rest transform

@@ -429,6 +429,7 @@ fn fit_character(doc: &GltfFile, chain: &crate::retarget::SpineChain, replaced: 
         head_site: Some(DVec3::new(head_xz.x, top, head_xz.z)),
         // Only the slices re-parenting bones come from `place`'s seams; the weights split by CharacterSeams.
         seam: 1.0,
+        lumbar_front: None,
     };
     let placed = bind::place(&character, &spine_bones, &rig_s, &bopts).map_err(|e| bad(src, "spine", format!("{e}")))?;
     let cw = placed.skeleton.pose_world(&rig_s.rest_pose());

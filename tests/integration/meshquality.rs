@@ -98,8 +98,13 @@ struct Row {
 /// triangles whose three vertices have half or more of their skin on the vertebral chain (arms, legs
 /// and head cut off where their own bones take over), closed by a fan at each cut.
 fn figure_rows(name: &str) -> Vec<Row> {
+    figure_rows_of(&Rig::resolve(name).unwrap(), &BUILTIN_CLIPS, 1)
+}
+
+/// As [`figure_rows`] for `rig`, over the clips `clips` at every `every`-th frame (30 fps).
+fn figure_rows_of(rig: &Rig, clips: &[&str], every: usize) -> Vec<Row> {
     use rayon::prelude::*;
-    let rig = Rig::resolve(name).unwrap();
+    let (rig, name) = (rig.clone(), rig.name.clone());
     let asset = Asset::with_body(rig.clone(), &rig.rest_pose(), SkinMode::Smooth, BodyKind::Figure).unwrap();
     let mesh = &asset.torso;
     // Triangles whose vertices all hang wholly from one bone move rigidly: no new crossing among them.
@@ -124,9 +129,9 @@ fn figure_rows(name: &str) -> Vec<Row> {
     // Each pose with the morph weights of its key when the clip breathes (the breathing shape grows the
     // torso by design, so the volume is taken with it at rest; folds and crossings with it on).
     let mut poses: Vec<CheckedPose> = Vec::new();
-    for c in BUILTIN_CLIPS {
+    for &c in clips {
         let anim = clip::bake(&rig, &Clip::builtin(c).unwrap(), 30, Length::Cycles(1), &mut |_, _| {}).unwrap();
-        for k in 0..anim.frames() {
+        for k in (0..anim.frames()).step_by(every) {
             let breathing = anim.breath.get(k).is_some_and(|&b| b > 0.0).then(|| asset.animation_morph_weights(&anim, k));
             poses.push((c.to_string(), k, anim.frame(k).iter().map(|q| rotation_angles(q.as_dquat())).collect(), breathing));
         }
@@ -162,7 +167,7 @@ const FIGURE_LEVEL: [(&str, &str, usize, usize, bool); 27] = [
     ("adult-average", "figure 1", 0, 0, true),
     ("adult-average", "figure 2", 0, 0, true),
     ("adult-average", "figure 3", 0, 0, true),
-    ("adult-average", "figure 4", 1, 0, true),
+    ("adult-average", "figure 4", 3, 2, true),
     ("adult-average", "figure 5", 3, 3, true),
     ("adult-average", "figure 6", 0, 0, true),
     ("male-95", "breathing", 0, 0, true),
@@ -171,11 +176,11 @@ const FIGURE_LEVEL: [(&str, &str, usize, usize, bool); 27] = [
     ("male-95", "figure 1", 0, 0, true),
     ("male-95", "figure 2", 0, 0, true),
     ("male-95", "figure 3", 0, 0, true),
-    ("male-95", "figure 4", 3, 12, true),
-    ("male-95", "figure 5", 6, 12, true),
+    ("male-95", "figure 4", 3, 11, true),
+    ("male-95", "figure 5", 3, 13, true),
     ("male-95", "figure 6", 0, 0, true),
     ("female-5", "breathing", 0, 0, true),
-    ("female-5", "roll", 1, 0, true),
+    ("female-5", "roll", 0, 0, true),
     ("female-5", "circle", 0, 0, true),
     ("female-5", "figure 1", 0, 0, true),
     ("female-5", "figure 2", 0, 0, true),
@@ -218,6 +223,66 @@ fn figure_folds_intersections_and_torso_volume_over_the_clips_and_figures() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
+/// Re-sized bodies (`Rig::with_body` at a stature, what `--stature` and the batch build) the level each
+/// reaches over the roll (every second frame) and per Figure pose: new folds and new intersecting pairs
+/// at most these, torso volume within ±2 % of bind. The batch spans 1.45–1.95 m on adult-average.
+const RESIZED_LEVEL: [(&str, f64, &str, usize, usize); 21] = [
+    ("adult-average", 1.45, "roll", 0, 0),
+    ("adult-average", 1.45, "figure 1", 0, 0),
+    ("adult-average", 1.45, "figure 2", 0, 0),
+    ("adult-average", 1.45, "figure 3", 0, 0),
+    ("adult-average", 1.45, "figure 4", 0, 0),
+    ("adult-average", 1.45, "figure 5", 0, 0),
+    ("adult-average", 1.45, "figure 6", 0, 0),
+    ("adult-average", 1.95, "roll", 0, 0),
+    ("adult-average", 1.95, "figure 1", 0, 0),
+    ("adult-average", 1.95, "figure 2", 0, 0),
+    ("adult-average", 1.95, "figure 3", 0, 0),
+    ("adult-average", 1.95, "figure 4", 4, 3),
+    ("adult-average", 1.95, "figure 5", 7, 10),
+    ("adult-average", 1.95, "figure 6", 0, 0),
+    ("male-95", 1.75, "roll", 0, 0),
+    ("male-95", 1.75, "figure 1", 0, 0),
+    ("male-95", 1.75, "figure 2", 0, 0),
+    ("male-95", 1.75, "figure 3", 0, 0),
+    ("male-95", 1.75, "figure 4", 2, 16),
+    ("male-95", 1.75, "figure 5", 7, 20),
+    ("male-95", 1.75, "figure 6", 0, 0),
+];
+
+/// Re-sized figures over the roll and the Figure poses against [`RESIZED_LEVEL`]: a short body keeps
+/// more of its girth than of its spine's length, which folded the belly in the roll's deep flexion
+/// (adult-average at 1.45 m: 454 folds, 1 151 crossings, +2.70 % of the torso's volume).
+#[test]
+fn resized_figures_fold_no_more_than_their_level_over_the_roll_and_figures() {
+    let mut failures = Vec::new();
+    let mut statures: Vec<(&str, f64)> = RESIZED_LEVEL.iter().map(|l| (l.0, l.1)).collect();
+    statures.dedup();
+    for (name, stature) in statures {
+        let rig = Rig::resolve(name).unwrap().with_body(Some(stature), None, name).unwrap();
+        assert!((rig.anthropometry.stature - stature).abs() < 1e-9, "{name}: re-sized to {}", rig.anthropometry.stature);
+        let rows = figure_rows_of(&rig, &["roll"], 2);
+        for &(_, _, group, max_folds, max_inter) in RESIZED_LEVEL.iter().filter(|l| l.0 == name && l.1 == stature) {
+            let rs: Vec<&Row> = rows.iter().filter(|r| r.group == group).collect();
+            assert!(!rs.is_empty(), "{name}@{stature} {group}: nothing checked");
+            let (folds, inter) = (rs.iter().map(|r| r.folds).sum::<usize>(), rs.iter().map(|r| r.intersections).sum::<usize>());
+            let worst = rs.iter().map(|r| r.volume).fold(0.0f64, |a, v| if v.abs() > a.abs() { v } else { a });
+            println!(
+                "  {name}@{stature} {group}: {} poses, {folds} new folds, {inter} new intersecting pairs, torso volume worst {:+.2} %",
+                rs.len(),
+                100.0 * worst
+            );
+            if folds > max_folds || inter > max_inter || worst.abs() > 0.02 {
+                failures.push(format!(
+                    "{name}@{stature} {group}: {folds} folds (at most {max_folds}), {inter} intersections (at most {max_inter}), volume {:+.2} %",
+                    100.0 * worst
+                ));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
 /// Slices mode on the figure: rigid slices, no morphs; building and skinning it at the Figure poses and
 /// the roll's deepest frame gives finite positions (the measures above are for smooth skin).
 #[test]
@@ -253,7 +318,7 @@ const CUT_LEVEL: [(&str, &str, usize, usize, bool); 27] = [
     ("adult-average", "figure 1", 0, 0, true),
     ("adult-average", "figure 2", 0, 0, true),
     ("adult-average", "figure 3", 0, 0, true),
-    ("adult-average", "figure 4", 3, 0, true),
+    ("adult-average", "figure 4", 5, 2, true),
     ("adult-average", "figure 5", 3, 3, true),
     ("adult-average", "figure 6", 0, 0, true),
     ("male-95", "breathing", 0, 0, true),
@@ -262,17 +327,17 @@ const CUT_LEVEL: [(&str, &str, usize, usize, bool); 27] = [
     ("male-95", "figure 1", 0, 0, true),
     ("male-95", "figure 2", 0, 0, true),
     ("male-95", "figure 3", 0, 0, true),
-    ("male-95", "figure 4", 3, 12, true),
-    ("male-95", "figure 5", 7, 12, true),
+    ("male-95", "figure 4", 3, 11, true),
+    ("male-95", "figure 5", 3, 13, true),
     ("male-95", "figure 6", 0, 0, true),
     ("female-5", "breathing", 0, 0, true),
-    ("female-5", "roll", 1, 0, true),
+    ("female-5", "roll", 0, 0, true),
     ("female-5", "circle", 0, 0, true),
-    ("female-5", "figure 1", 0, 0, true),
-    ("female-5", "figure 2", 0, 0, true),
+    ("female-5", "figure 1", 2, 0, true),
+    ("female-5", "figure 2", 2, 0, true),
     ("female-5", "figure 3", 0, 0, true),
-    ("female-5", "figure 4", 2, 1, true),
-    ("female-5", "figure 5", 1, 0, true),
+    ("female-5", "figure 4", 3, 1, true),
+    ("female-5", "figure 5", 2, 0, true),
     ("female-5", "figure 6", 0, 0, true),
 ];
 
@@ -323,7 +388,15 @@ fn the_torso_cut_folds_intersections_and_volume_over_the_clips_and_figures() {
                 ));
             }
         }
-        assert!(plain_worst > 0.02, "{name}: plain skinning changes the cut torso's volume by only {:.2} %, so this test proves nothing", 100.0 * plain_worst);
+        // Plain skinning must lose clearly more than the correctives leave (the chain's lumbar limit,
+        // `bind::LUMBAR_FRONT`, brings male-95's plain loss in the clips to about 1.3 %).
+        let corrected_worst = groups.iter().map(|g| g.3.abs()).fold(0.0, f64::max);
+        assert!(
+            plain_worst > 0.01 && plain_worst > 2.0 * corrected_worst,
+            "{name}: plain skinning changes the cut torso's volume by only {:.2} % (correctives {:.2} %), so this test proves nothing",
+            100.0 * plain_worst,
+            100.0 * corrected_worst
+        );
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
