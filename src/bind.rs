@@ -71,7 +71,7 @@ pub struct BindOptions {
 
 impl BindOptions {
     /// Options for `rig`: smooth skin, its back depth, sacrum at the lowest spine bone, its head height,
-    /// seams blended over 0.8 of a segment.
+    /// seams blended over 0.8 of a segment, the belly at most [`LUMBAR_FRONT`] segments in front of the chain.
     pub fn for_rig(rig: &Rig) -> BindOptions {
         BindOptions {
             mode: SkinMode::Smooth,
