@@ -494,7 +494,23 @@ def bend_now(arm):
         pb.rotation_mode = "QUATERNION"
         pb.rotation_quaternion = data.pose_rotation(j["name"], (j["flexion"], j["axial"], j["lateral"]))
     s.reached = ", ".join(d for d in ("flexion", "axial", "lateral") if not r["reached"][d]) or "all"
+    set_relax_shapes(arm, r, data)
     return r
+
+
+def set_relax_shapes(arm, pose, data):
+    """Set the relax shapes (relax_<F>_<A>_<L>: pose-space correctives of the strong twists) of the
+    armature's mesh to spinerig's weights at `pose`. They follow the whole pose's sums, which no
+    per-bone driver sees, so the live bend sets them; a pose made by hand leaves them as they are."""
+    mesh = skinned_mesh(arm)
+    keys = mesh.data.shape_keys if mesh is not None else None
+    if keys is None:
+        return
+    names = [kb.name for kb in keys.key_blocks if kb.name.startswith("relax_")]
+    if names:
+        w = spinerig.corrective_weights(pose, data.spec, shapes=names)
+        for n in names:
+            keys.key_blocks[n].value = w[n]
 
 
 def _bend_update(self, context):

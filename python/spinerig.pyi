@@ -148,9 +148,11 @@ def play(
 ) -> Playback:
     """Play one clip and return every frame's joint angles (degrees, the solver's own values)."""
 
-def corrective_weights(joints: PoseLike, rig: RigLike | None = "adult-average") -> dict[str, float]:
+def corrective_weights(joints: PoseLike, rig: RigLike | None = "adult-average", shapes: Sequence[str] | None = None) -> dict[str, float]:
     """The corrective shapes' weights of a pose, ``{"flex_<J>": w, "ext_<J>": w, …}`` in [0, 1]:
-    ``w_flex = max(0, f − rest) / (max − rest)``, ``w_ext = max(0, rest − f) / (rest − min)``."""
+    ``w_flex = max(0, f − rest) / (max − rest)``, ``w_ext = max(0, rest − f) / (rest − min)``. With
+    ``shapes`` (a mesh's shape names), also the weights of its relax shapes ``relax_<F>_<A>_<L>``: radial-basis
+    interpolation over the pose's sums, 1 at each shape's example pose, 0 at rest and at the others."""
 
 def pose_mapping(angles: Sequence[Sequence[float]], rig: RigLike | None = "adult-average") -> dict[str, Any]:
     """Name a list of (F, A, L) triples (rig order) as a pose mapping ``{"joints": [...]}``."""

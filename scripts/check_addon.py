@@ -225,6 +225,16 @@ def check_drivers(t, spinerig):
     want_w = spinerig.corrective_weights(spinerig.bend((40, 30, 25), "male-95"), "male-95")
     err_mixed = max(abs(keys.key_blocks[k].value - w) for k, w in want_w.items())
     check(err_mixed <= 0.05, "drivers with axial and lateral too: within 0.05 of spinerig's weights", f"worst {err_mixed:.3f}")
+    relax = [kb.name for kb in keys.key_blocks if kb.name.startswith("relax_")]
+    check(bool(relax), "the figure carries relax shapes (pose-space correctives of the strong twists)", ", ".join(relax))
+    example = max(relax, key=lambda n: abs(float(n.split("_")[2][1:])))
+    target = [(-1 if p[0] == "m" else 1) * float(p[1:]) for p in example.split("_")[1:]]
+    s.flexion, s.axial, s.lateral = target
+    bpy.context.view_layer.update()
+    want = spinerig.corrective_weights(spinerig.bend(target, "male-95"), "male-95", shapes=relax)
+    err_relax = max(abs(keys.key_blocks[n].value - want[n]) for n in relax)
+    check(err_relax <= 1e-4 and keys.key_blocks[example].value > 0.99, f"live bend to {target}: the relax shapes at spinerig's weights, {example} at 1",
+          f"worst {err_relax:.1e}")
     s.live = False
     for pb in t.arm.pose.bones:
         pb.rotation_quaternion = (1, 0, 0, 0)

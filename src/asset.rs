@@ -43,7 +43,7 @@ pub struct Asset {
     pub animations: Vec<Animation>,
     /// Morph targets of the torso (smooth skin only, and the cut torso [`BodyKind::TorsoCut`] in
     /// either skin; empty otherwise): the correctives, two per rig
-    /// joint in rig order (see [`crate::corrective`]), then, when the last is named
+    /// joint in rig order (see [`crate::corrective`]), then the relax shapes (see [`crate::relax`]), then, when the last is named
     /// [`breath::NAME`](crate::breath::NAME), the breathing shape. Their weights follow the pose (and
     /// the animations' breathing weights) via [`Asset::morph_weights`].
     pub morphs: Vec<Morph>,
@@ -74,12 +74,12 @@ impl Body {
             // dilute the same loss).
             let (figure, mesh) = Asset::body(rig, mode, BodyKind::Figure)?;
             let cut = crate::torso_cut::cut(&mesh, &torso_planes(&figure, rig, &mesh));
-            let morphs = morphs(rig, SkinMode::Smooth, &figure, &cut);
+            let morphs = morphs(rig, SkinMode::Smooth, &figure, &cut, mode == SkinMode::Smooth);
             let (skeleton, torso) = crate::torso_cut::chain_only(&figure, &cut);
             return Ok(Body { skeleton, torso, morphs });
         }
         let (skeleton, torso) = Asset::body(rig, mode, kind)?;
-        let morphs = morphs(rig, mode, &skeleton, &torso);
+        let morphs = morphs(rig, mode, &skeleton, &torso, true);
         Ok(Body { skeleton, torso, morphs })
     }
 
@@ -179,12 +179,17 @@ fn blend_morph(a: &Morph, b: &Morph, t: f32) -> Morph {
     Morph { name: a.name.clone(), indices, offsets }
 }
 
-/// The corrective and breathing morphs of smooth skin (none for slices).
-fn morphs(rig: &Rig, mode: SkinMode, skeleton: &Skeleton, torso: &TorsoMesh) -> Vec<Morph> {
+/// The corrective and breathing morphs of smooth skin (none for slices), with the relax shapes when
+/// `relax` (not on rigid slices, whose overlaps are the paper's by design).
+fn morphs(rig: &Rig, mode: SkinMode, skeleton: &Skeleton, torso: &TorsoMesh, relax: bool) -> Vec<Morph> {
     if mode != SkinMode::Smooth {
         return Vec::new();
     }
     let mut morphs = corrective::build(rig, skeleton, torso);
+    if relax {
+        let shapes = crate::relax::build(rig, skeleton, torso, &morphs);
+        morphs.extend(shapes);
+    }
     morphs.extend(crate::breath::build(rig, skeleton, torso));
     morphs
 }
@@ -286,18 +291,27 @@ impl Asset {
     /// The morph weights of a pose (degrees, rig order), one per [`Asset::morphs`] entry (the breathing
     /// shape at 0: the built body); empty when the asset has no morphs.
     pub fn morph_weights(&self, pose: &[Angles]) -> Vec<f32> {
-        self.weights_with(|| corrective::weights(&self.rig, pose), 0.0)
+        self.weights_with(|| corrective::weights(&self.rig, pose), crate::relax::sums(pose), 0.0)
     }
 
     /// The morph weights of key `k` of `anim`: the correctives from its joint rotations, the breathing
     /// shape from its breathing weight (0 when it has none).
     pub fn animation_morph_weights(&self, anim: &Animation, k: usize) -> Vec<f32> {
-        self.weights_with(|| corrective::weights_of_rotations(&self.rig, anim.frame(k)), anim.breath.get(k).copied().unwrap_or(0.0))
+        let t = anim.targets[k];
+        self.weights_with(
+            || corrective::weights_of_rotations(&self.rig, anim.frame(k)),
+            [t.flexion, t.axial, t.lateral],
+            anim.breath.get(k).copied().unwrap_or(0.0),
+        )
     }
 
-    fn weights_with(&self, correctives: impl FnOnce() -> Vec<f32>, breath: f32) -> Vec<f32> {
+    /// The weights of the correctives, then of the relax shapes at a pose of sums `at` (degrees), then
+    /// the breathing weight `breath` (when the asset has the shape).
+    fn weights_with(&self, correctives: impl FnOnce() -> Vec<f32>, at: [f64; 3], breath: f32) -> Vec<f32> {
         let breathing = self.has_breath();
         let mut w = if self.morphs.len() > usize::from(breathing) { correctives() } else { Vec::new() };
+        let examples: Vec<[f64; 3]> = self.morphs.iter().filter_map(|m| crate::relax::example_of(&m.name)).collect();
+        w.extend(crate::relax::weights(crate::relax::sums(&self.rig.rest_pose()), at, &examples));
         if breathing {
             w.push(breath);
         }

@@ -3,7 +3,7 @@
 //!
 //! Data flow: [`rig`] (the spine database) → [`bend`](mod@bend) (the Bendspine solver) → [`pose`] (joint
 //! angles and forward kinematics) → [`torso`] (the skinned mesh), [`corrective`] (its volume-preserving
-//! morph targets) and [`breath`] (its breathing shape) → [`clip`] (keyed moves baked frame by frame) → [`asset`] (what writers read) →
+//! morph targets), [`relax`] (pose-space correctives of the folds left) and [`breath`] (its breathing shape) → [`clip`] (keyed moves baked frame by frame) → [`asset`] (what writers read) →
 //! [`export`] (one writer per format, through [`io::write_atomic`]). [`trace`] draws site paths, [`reach`] finds the target that brings a site to a point, [`batch`]
 //! runs many assets in parallel, [`report`] formats tables and [`error`] is the one error type. This
 //! library never sees argv; `main.rs` and `cli/` are a thin CLI over it. See ARCHITECTURE.md.
@@ -25,6 +25,7 @@ pub mod limits;
 pub mod meshcheck;
 pub mod pose;
 pub mod reach;
+pub mod relax;
 pub mod report;
 pub mod retarget;
 pub mod rig;

@@ -510,7 +510,14 @@ impl Baseline {
 
     /// The new intersecting pairs of `positions` (triangle numbers).
     pub fn new_intersections(&self, positions: &[Vec3]) -> Vec<(u32, u32)> {
-        self.topology.intersections_moving(positions, &self.indices, self.rigid.as_deref()).into_iter().filter(|p| !self.intersecting.contains(p)).collect()
+        self.new_intersections_touching(positions, None)
+    }
+
+    /// [`Baseline::new_intersections`] among the pairs with at least one triangle marked in `touching`
+    /// (per triangle; `None`: every pair), e.g. the triangles that moved since a state without any.
+    pub fn new_intersections_touching(&self, positions: &[Vec3], touching: Option<&[bool]>) -> Vec<(u32, u32)> {
+        let found = self.topology.intersections_touching(positions, &self.indices, self.rigid.as_deref(), touching);
+        found.into_iter().filter(|p| !self.intersecting.contains(p)).collect()
     }
 }
 

@@ -416,10 +416,17 @@ fn play<'py>(
 }
 
 /// The corrective shapes' weights (`flex_<J>`, `ext_<J>`, in [0, 1]) of a pose: `joints` is a pose
-/// mapping (as `bend()` returns) or a pose file's path. Returns `{name: weight}` in the asset's order.
+/// mapping (as `bend()` returns) or a pose file's path. With `shapes` (a mesh's shape names), also the
+/// weights of the relax shapes (`relax_<F>_<A>_<L>`) among them, interpolated over those present as the
+/// asset does. Returns `{name: weight}` in the asset's order.
 #[pyfunction]
-#[pyo3(signature = (joints, rig = None))]
-fn corrective_weights<'py>(py: Python<'py>, joints: &Bound<'py, PyAny>, rig: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyDict>> {
+#[pyo3(signature = (joints, rig = None, shapes = None))]
+fn corrective_weights<'py>(
+    py: Python<'py>,
+    joints: &Bound<'py, PyAny>,
+    rig: Option<&Bound<'py, PyAny>>,
+    shapes: Option<Vec<String>>,
+) -> PyResult<Bound<'py, PyDict>> {
     let rig = rig_or_default(rig)?;
     let angles = current_arg(Some(joints), &rig)?;
     let w = spinerig::corrective::weights(&rig, &angles);
@@ -427,6 +434,12 @@ fn corrective_weights<'py>(py: Python<'py>, joints: &Bound<'py, PyAny>, rig: Opt
     for (j, joint) in rig.joints.iter().enumerate() {
         d.set_item(format!("flex_{}", joint.name), w[2 * j])?;
         d.set_item(format!("ext_{}", joint.name), w[2 * j + 1])?;
+    }
+    let relax: Vec<(String, [f64; 3])> = shapes.unwrap_or_default().into_iter().filter_map(|n| spinerig::relax::example_of(&n).map(|e| (n, e))).collect();
+    let examples: Vec<[f64; 3]> = relax.iter().map(|r| r.1).collect();
+    let rest = spinerig::relax::sums(&rig.rest_pose());
+    for ((name, _), w) in relax.iter().zip(spinerig::relax::weights(rest, spinerig::relax::sums(&angles), &examples)) {
+        d.set_item(name, w)?;
     }
     Ok(d)
 }

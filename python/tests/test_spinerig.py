@@ -206,6 +206,18 @@ def test_corrective_weights_follow_flexion_beyond_rest():
     assert spinerig.corrective_weights(named) == w
 
 
+def test_relax_shapes_weigh_one_at_their_example_pose_and_zero_at_rest():
+    shapes = ["relax_p10_p40_m20", "relax_p10_m40_p20", "flex_T1_T2"]
+    rig = spinerig.rig("male-95")
+    rest = spinerig.pose_mapping([[j["rest"][d] for d in ("flexion", "axial", "lateral")] for j in rig["joints"]], rig="male-95")
+    w = spinerig.corrective_weights(rest, rig="male-95", shapes=shapes)
+    assert w["relax_p10_p40_m20"] == 0 and w["relax_p10_m40_p20"] == 0
+    at = spinerig.bend((10, 40, -20), rig="male-95")
+    w = spinerig.corrective_weights(at, rig="male-95", shapes=shapes)
+    assert abs(w["relax_p10_p40_m20"] - 1) < 1e-4 and w["relax_p10_m40_p20"] < 1e-4
+    assert "relax_p10_p40_m20" not in spinerig.corrective_weights(at, rig="male-95")
+
+
 def test_typed_package():
     pkg = pathlib.Path(spinerig.__file__).parent
     assert (pkg / "py.typed").exists()

@@ -108,15 +108,7 @@ fn figure_rows_of(rig: &Rig, clips: &[&str], every: usize) -> Vec<Row> {
     let asset = Asset::with_body(rig.clone(), &rig.rest_pose(), SkinMode::Smooth, BodyKind::Figure).unwrap();
     let mesh = &asset.torso;
     // Triangles whose vertices all hang wholly from one bone move rigidly: no new crossing among them.
-    let rigid = mesh
-        .indices
-        .chunks_exact(3)
-        .map(|t| {
-            let node = |i: u32| Some(mesh.joints[i as usize][0] as u32).filter(|_| mesh.weights[i as usize][0] >= 1.0);
-            node(t[0]).filter(|&g| node(t[1]) == Some(g) && node(t[2]) == Some(g))
-        })
-        .collect();
-    let base = Baseline::new(&mesh.positions, &mesh.indices).with_rigid_groups(rigid);
+    let base = Baseline::new(&mesh.positions, &mesh.indices).with_rigid_groups(spinerig::relax::rigid_groups(mesh));
     let share = spinerig::breath::torso_share(&asset.skeleton, mesh);
     let region = Region::new(&mesh.positions, &mesh.indices, &share.iter().map(|&s| s >= 0.5).collect::<Vec<_>>());
     assert!(
@@ -157,41 +149,30 @@ fn figure_rows_of(rig: &Rig, clips: &[&str], every: usize) -> Vec<Row> {
         .collect()
 }
 
-/// The level each rig reaches, summed over a clip's frames (or per Figure pose): new folds and new
-/// intersecting pairs at most these, torso volume within ±2 % of bind where `true`. Zero is the goal
-/// everywhere; the other entries hold what is left so that it cannot grow unnoticed.
-const FIGURE_LEVEL: [(&str, &str, usize, usize, bool); 27] = [
-    ("adult-average", "breathing", 0, 0, true),
-    ("adult-average", "roll", 0, 0, true),
-    ("adult-average", "circle", 0, 0, true),
-    ("adult-average", "figure 1", 0, 0, true),
-    ("adult-average", "figure 2", 0, 0, true),
-    ("adult-average", "figure 3", 0, 0, true),
-    ("adult-average", "figure 4", 3, 2, true),
-    ("adult-average", "figure 5", 3, 3, true),
-    ("adult-average", "figure 6", 0, 0, true),
-    ("male-95", "breathing", 0, 0, true),
-    ("male-95", "roll", 0, 0, true),
-    ("male-95", "circle", 0, 0, true),
-    ("male-95", "figure 1", 0, 0, true),
-    ("male-95", "figure 2", 0, 0, true),
-    ("male-95", "figure 3", 0, 0, true),
-    ("male-95", "figure 4", 3, 11, true),
-    ("male-95", "figure 5", 3, 13, true),
-    ("male-95", "figure 6", 0, 0, true),
-    ("female-5", "breathing", 0, 0, true),
-    ("female-5", "roll", 0, 0, true),
-    ("female-5", "circle", 0, 0, true),
-    ("female-5", "figure 1", 0, 0, true),
-    ("female-5", "figure 2", 0, 0, true),
-    ("female-5", "figure 3", 0, 0, true),
-    ("female-5", "figure 4", 0, 0, true),
-    ("female-5", "figure 5", 1, 0, true),
-    ("female-5", "figure 6", 0, 0, true),
-];
+/// The groups every figure test checks: the clips (every frame) and the Figure poses.
+fn groups(clips: &[&str]) -> Vec<String> {
+    clips.iter().map(|c| c.to_string()).chain((1..=FIGURE_TARGETS.len()).map(|i| format!("figure {i}"))).collect()
+}
+
+/// The failures of `rows` in `group` (none: no new folds, no new crossings, the torso's volume within
+/// ±2 % of bind), after printing what it measured.
+fn group_failures(what: &str, group: &str, rows: &[Row]) -> Option<String> {
+    let rs: Vec<&Row> = rows.iter().filter(|r| r.group == group).collect();
+    assert!(!rs.is_empty(), "{what} {group}: nothing checked");
+    let (folds, inter) = (rs.iter().map(|r| r.folds).sum::<usize>(), rs.iter().map(|r| r.intersections).sum::<usize>());
+    let worst = rs.iter().map(|r| r.volume).fold(0.0f64, |a, v| if v.abs() > a.abs() { v } else { a });
+    let bad_frames: Vec<usize> = rs.iter().filter(|r| r.folds + r.intersections > 0).map(|r| r.frame).collect();
+    println!(
+        "  {what} {group}: {} poses, {folds} new folds, {inter} new intersecting pairs (at frames {:?}), torso volume worst {:+.2} %",
+        rs.len(),
+        &bad_frames[..bad_frames.len().min(8)],
+        100.0 * worst
+    );
+    (folds > 0 || inter > 0 || worst.abs() > 0.02).then(|| format!("{what} {group}: {folds} folds, {inter} intersections, volume {:+.2} %", 100.0 * worst))
+}
 
 /// The default asset, the whole figure, over the clips and the Figure poses on every built-in rig:
-/// new folds, new intersecting pairs (whole mesh) and the torso's volume, against [`FIGURE_LEVEL`].
+/// no new folds, no new intersecting pairs (whole mesh), the torso's volume within ±2 % of bind.
 #[test]
 fn figure_folds_intersections_and_torso_volume_over_the_clips_and_figures() {
     let mut failures = Vec::new();
@@ -199,86 +180,26 @@ fn figure_folds_intersections_and_torso_volume_over_the_clips_and_figures() {
         let t0 = std::time::Instant::now();
         let rows = figure_rows(name);
         println!("{name}: {} poses in {:.1} s", rows.len(), t0.elapsed().as_secs_f64());
-        for &(_, group, max_folds, max_inter, volume_held) in FIGURE_LEVEL.iter().filter(|l| l.0 == name) {
-            let rs: Vec<&Row> = rows.iter().filter(|r| r.group == group).collect();
-            assert!(!rs.is_empty(), "{name} {group}: nothing checked");
-            let (folds, inter) = (rs.iter().map(|r| r.folds).sum::<usize>(), rs.iter().map(|r| r.intersections).sum::<usize>());
-            let worst = rs.iter().max_by(|a, b| a.volume.abs().total_cmp(&b.volume.abs())).unwrap();
-            let bad_frames: Vec<usize> = rs.iter().filter(|r| r.folds + r.intersections > 0).map(|r| r.frame).collect();
-            println!(
-                "  {name} {group}: {} poses, {folds} new folds, {inter} new intersecting pairs ({} poses with any: {:?}), torso volume worst {:+.2} %",
-                rs.len(),
-                bad_frames.len(),
-                &bad_frames[..bad_frames.len().min(8)],
-                100.0 * worst.volume
-            );
-            if folds > max_folds || inter > max_inter || (volume_held && worst.volume.abs() > 0.02) {
-                failures.push(format!(
-                    "{name} {group}: {folds} folds (at most {max_folds}), {inter} intersections (at most {max_inter}), volume {:+.2} %",
-                    100.0 * worst.volume
-                ));
-            }
-        }
+        failures.extend(groups(&BUILTIN_CLIPS).iter().filter_map(|g| group_failures(name, g, &rows)));
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// Re-sized bodies (`Rig::with_body` at a stature, what `--stature` and the batch build) the level each
-/// reaches over the roll (every second frame) and per Figure pose: new folds and new intersecting pairs
-/// at most these, torso volume within ±2 % of bind. The batch spans 1.45–1.95 m on adult-average.
-const RESIZED_LEVEL: [(&str, f64, &str, usize, usize); 21] = [
-    ("adult-average", 1.45, "roll", 0, 0),
-    ("adult-average", 1.45, "figure 1", 0, 0),
-    ("adult-average", 1.45, "figure 2", 0, 0),
-    ("adult-average", 1.45, "figure 3", 0, 0),
-    ("adult-average", 1.45, "figure 4", 0, 0),
-    ("adult-average", 1.45, "figure 5", 0, 0),
-    ("adult-average", 1.45, "figure 6", 0, 0),
-    ("adult-average", 1.95, "roll", 0, 0),
-    ("adult-average", 1.95, "figure 1", 0, 0),
-    ("adult-average", 1.95, "figure 2", 0, 0),
-    ("adult-average", 1.95, "figure 3", 0, 0),
-    ("adult-average", 1.95, "figure 4", 4, 3),
-    ("adult-average", 1.95, "figure 5", 7, 10),
-    ("adult-average", 1.95, "figure 6", 0, 0),
-    ("male-95", 1.75, "roll", 0, 0),
-    ("male-95", 1.75, "figure 1", 0, 0),
-    ("male-95", 1.75, "figure 2", 0, 0),
-    ("male-95", 1.75, "figure 3", 0, 0),
-    ("male-95", 1.75, "figure 4", 2, 16),
-    ("male-95", 1.75, "figure 5", 7, 20),
-    ("male-95", 1.75, "figure 6", 0, 0),
-];
+/// Re-sized bodies (`Rig::with_body` at a stature, what `--stature` and the batch build) checked over
+/// the roll (every second frame) and the Figure poses: the batch spans 1.45–1.95 m on adult-average.
+const RESIZED: [(&str, f64); 3] = [("adult-average", 1.45), ("adult-average", 1.95), ("male-95", 1.75)];
 
-/// Re-sized figures over the roll and the Figure poses against [`RESIZED_LEVEL`]: a short body keeps
+/// Re-sized figures ([`RESIZED`]) over the roll and the Figure poses, clean as the rigs' own: a short body keeps
 /// more of its girth than of its spine's length, which folded the belly in the roll's deep flexion
 /// (adult-average at 1.45 m: 454 folds, 1 151 crossings, +2.70 % of the torso's volume).
 #[test]
-fn resized_figures_fold_no_more_than_their_level_over_the_roll_and_figures() {
+fn resized_figures_neither_fold_nor_cross_over_the_roll_and_figures() {
     let mut failures = Vec::new();
-    let mut statures: Vec<(&str, f64)> = RESIZED_LEVEL.iter().map(|l| (l.0, l.1)).collect();
-    statures.dedup();
-    for (name, stature) in statures {
+    for (name, stature) in RESIZED {
         let rig = Rig::resolve(name).unwrap().with_body(Some(stature), None, name).unwrap();
         assert!((rig.anthropometry.stature - stature).abs() < 1e-9, "{name}: re-sized to {}", rig.anthropometry.stature);
         let rows = figure_rows_of(&rig, &["roll"], 2);
-        for &(_, _, group, max_folds, max_inter) in RESIZED_LEVEL.iter().filter(|l| l.0 == name && l.1 == stature) {
-            let rs: Vec<&Row> = rows.iter().filter(|r| r.group == group).collect();
-            assert!(!rs.is_empty(), "{name}@{stature} {group}: nothing checked");
-            let (folds, inter) = (rs.iter().map(|r| r.folds).sum::<usize>(), rs.iter().map(|r| r.intersections).sum::<usize>());
-            let worst = rs.iter().map(|r| r.volume).fold(0.0f64, |a, v| if v.abs() > a.abs() { v } else { a });
-            println!(
-                "  {name}@{stature} {group}: {} poses, {folds} new folds, {inter} new intersecting pairs, torso volume worst {:+.2} %",
-                rs.len(),
-                100.0 * worst
-            );
-            if folds > max_folds || inter > max_inter || worst.abs() > 0.02 {
-                failures.push(format!(
-                    "{name}@{stature} {group}: {folds} folds (at most {max_folds}), {inter} intersections (at most {max_inter}), volume {:+.2} %",
-                    100.0 * worst
-                ));
-            }
-        }
+        failures.extend(groups(&["roll"]).iter().filter_map(|g| group_failures(&format!("{name}@{stature}"), g, &rows)));
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
@@ -306,45 +227,10 @@ fn the_figure_in_slices_mode_builds_and_skins() {
     }
 }
 
-/// The level the torso cut (`--body torso`) reaches per rig and clip (summed over its frames at 30 fps)
-/// or Figure pose: new folds and new intersecting pairs at most these, the volume within ±2 % of bind
-/// where `true`. What is left is mostly the figure's own ([`FIGURE_LEVEL`]: the belly in the roll's deepest
-/// flexion, male-95's chest in breathing, the arm's fold in Figures 4–5), plus a few folds and crossings at the
-/// cuts in the Figure twists; zero is the goal everywhere.
-const CUT_LEVEL: [(&str, &str, usize, usize, bool); 27] = [
-    ("adult-average", "breathing", 0, 0, true),
-    ("adult-average", "roll", 0, 0, true),
-    ("adult-average", "circle", 0, 0, true),
-    ("adult-average", "figure 1", 0, 0, true),
-    ("adult-average", "figure 2", 0, 0, true),
-    ("adult-average", "figure 3", 0, 0, true),
-    ("adult-average", "figure 4", 5, 2, true),
-    ("adult-average", "figure 5", 3, 3, true),
-    ("adult-average", "figure 6", 0, 0, true),
-    ("male-95", "breathing", 0, 0, true),
-    ("male-95", "roll", 0, 0, true),
-    ("male-95", "circle", 0, 0, true),
-    ("male-95", "figure 1", 0, 0, true),
-    ("male-95", "figure 2", 0, 0, true),
-    ("male-95", "figure 3", 0, 0, true),
-    ("male-95", "figure 4", 3, 11, true),
-    ("male-95", "figure 5", 3, 13, true),
-    ("male-95", "figure 6", 0, 0, true),
-    ("female-5", "breathing", 0, 0, true),
-    ("female-5", "roll", 0, 0, true),
-    ("female-5", "circle", 0, 0, true),
-    ("female-5", "figure 1", 2, 0, true),
-    ("female-5", "figure 2", 2, 0, true),
-    ("female-5", "figure 3", 0, 0, true),
-    ("female-5", "figure 4", 3, 1, true),
-    ("female-5", "figure 5", 2, 0, true),
-    ("female-5", "figure 6", 0, 0, true),
-];
-
 /// The torso cut from the figure (`--body torso`), smooth skin with its correctives and breathing shape,
 /// over the three clips and the Figure 1–6 targets on every built-in rig: new folds and new intersecting
 /// pairs (the breathing shape at the clip's weight) and the volume (the correctives alone: breathing adds
-/// volume on purpose) against [`CUT_LEVEL`].
+/// volume on purpose): none of either, the volume within ±2 % of bind.
 #[test]
 fn the_torso_cut_folds_intersections_and_volume_over_the_clips_and_figures() {
     let mut failures = Vec::new();
@@ -380,12 +266,8 @@ fn the_torso_cut_folds_intersections_and_volume_over_the_clips_and_figures() {
         }
         for (group, folds, inter, volume) in &groups {
             println!("  {name} torso cut {group}: {folds} new folds, {inter} new intersecting pairs, volume worst {:+.2} %", 100.0 * volume);
-            let (max_folds, max_inter, held) = CUT_LEVEL.iter().find(|l| l.0 == name && l.1 == group).map_or((0, 0, true), |l| (l.2, l.3, l.4));
-            if *folds > max_folds || *inter > max_inter || (held && volume.abs() > 0.02) {
-                failures.push(format!(
-                    "{name} {group}: {folds} folds (at most {max_folds}), {inter} intersections (at most {max_inter}), volume {:+.2} %",
-                    100.0 * volume
-                ));
+            if *folds > 0 || *inter > 0 || volume.abs() > 0.02 {
+                failures.push(format!("{name} {group}: {folds} folds, {inter} intersections, volume {:+.2} %", 100.0 * volume));
             }
         }
         // Plain skinning must lose clearly more than the correctives leave (the chain's lumbar limit,
