@@ -50,7 +50,7 @@ import re
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from checklib import boundary_loops, check, finish, quat_to_mat, rot, self_test, volume, weld, yxz_angles  # noqa: E402
+from checklib import boundary_loops, check, finish, quat_to_mat, relax_example, relax_weights, rot, self_test, volume, weld, yxz_angles  # noqa: E402
 
 TOL_SUM = 0.01  # degrees, spinerig's own stages
 TOL_ROUNDTRIP = 0.05  # degrees, after Blender
@@ -396,16 +396,26 @@ def check_blendshapes(tag, anim, q, shapes, tcs, rot_attr, ajoints):
     aq = q.GetAnimQuery()
     mismatch, outside, wrong_side = 0.0, [], []
     samples = {}  # shape -> [(beyond rest, weight)]
+    relax = [(k, n, relax_example(n)) for k, n in enumerate(names) if relax_example(n) is not None]
+    chain = [j for j in leaf if f"flex_{j}" in names]
+    rest_sums = np.sum([rest_local[j] for j in chain], axis=0) if chain else np.zeros(3)
+    relax_worst, relax_where = 0.0, ""
     for tc in tcs:
         raw = list(w_attr.Get(tc))
         got = list(shapes.weights(aq, tc))
         mismatch = max(mismatch, max((abs(a - b) for a, b in zip(raw, got)), default=1.0), 0.0 if len(raw) == len(got) == len(names) else 1.0)
         rots = rot_attr.Get(tc)
-        flex = {leaf[i]: yxz_angles(quat_to_mat(r.GetReal(), *r.GetImaginary()))[0] for i, r in enumerate(rots)}
+        angles = {leaf[i]: yxz_angles(quat_to_mat(r.GetReal(), *r.GetImaginary())) for i, r in enumerate(rots)}
+        flex = {j: a[0] for j, a in angles.items()}
+        if relax:
+            want = relax_weights(rest_sums, np.sum([angles[j] for j in chain], axis=0), [e for _, _, e in relax])
+            for (k, n, _), wv in zip(relax, want):
+                if abs(raw[k] - wv) > relax_worst:
+                    relax_worst, relax_where = abs(raw[k] - wv), f"{n}: {raw[k]:.6f}, want {wv:.6f} at {tc}"
         for name, w in zip(names, raw):
             if not 0.0 <= w <= 1.0:
                 outside.append(f"{name}={w} at {tc}")
-            if name == "breath":  # the breathing shape: its weight comes from the clip's keys, not a joint
+            if name == "breath" or relax_example(name) is not None:  # from the clip's keys / the pose's sums
                 continue
             side, _, joint = name.partition("_")
             if side not in ("flex", "ext") or joint not in flex:
@@ -418,6 +428,9 @@ def check_blendshapes(tag, anim, q, shapes, tcs, rot_attr, ajoints):
     check(mismatch == 0.0, f"{tag}: the weights UsdSkel resolves for the mesh are the written ones at all {len(tcs)} time codes",
           f"worst difference {mismatch:.2e}")
     check(not outside, f"{tag}: every weight lies in [0, 1]", "; ".join(outside[:3]))
+    if relax:
+        check(relax_worst <= 1e-3, f"{tag}: the {len(relax)} relax shapes weigh what radial-basis interpolation over the rotations' sums gives (≤ 1e-3)",
+              f"worst {relax_worst:.1e}" + (f" ({relax_where})" if relax_where else ""))
     check(not wrong_side, f"{tag}: flex_J is nonzero only with J flexed past rest, ext_J only extended past rest",
           "; ".join(wrong_side[:3]))
     worst, where = 0.0, ""

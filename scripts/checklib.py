@@ -45,6 +45,31 @@ def yxz_angles(r):
     return np.degrees([flex, axial, lateral])
 
 
+RELAX_SIGMA = 25.0  # degrees: spinerig's relax::SIGMA
+
+
+def relax_example(name):
+    """The sums (F, A, L) a relax shape's name `relax_<F>_<A>_<L>` states (`p<deg>` / `m<deg>`), or None."""
+    parts = name.split("_")
+    if parts[0] != "relax" or len(parts) != 4 or any(p[:1] not in ("p", "m") for p in parts[1:]):
+        return None
+    try:
+        return np.array([(-1.0 if p[0] == "m" else 1.0) * float(p[1:]) for p in parts[1:]])
+    except ValueError:
+        return None
+
+
+def relax_weights(rest, at, examples):
+    """The relax shapes' weights as spinerig defines them, computed here independently: Gaussian
+    radial-basis interpolation (σ = RELAX_SIGMA) over the sums from rest, the rest pose an example with
+    no shape, clamped to [0, 1]."""
+    pts = np.array([np.zeros(3)] + [np.asarray(e, float) - rest for e in examples])
+    phi = lambda d2: np.exp(-d2 / (2.0 * RELAX_SIGMA ** 2))  # noqa: E731
+    big = phi(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(-1))
+    x = np.linalg.solve(big, phi(((pts - (np.asarray(at, float) - rest)) ** 2).sum(-1)))
+    return np.clip(x[1:], 0.0, 1.0)
+
+
 def rot(axis, deg):
     """3×3 rotation about the x, y or z axis by `deg` degrees (column vectors)."""
     c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
@@ -59,7 +84,11 @@ def self_test():
     """The YXZ split inverts the composition R = Ry(axial)·Rx(flexion)·Rz(lateral) (guards the maths the
     checks rely on)."""
     f, a, l = 23.0, -41.0, 12.5
-    return bool(np.allclose(yxz_angles(rot("y", a) @ rot("x", f) @ rot("z", l)), [f, a, l], atol=1e-9))
+    split = bool(np.allclose(yxz_angles(rot("y", a) @ rot("x", f) @ rot("z", l)), [f, a, l], atol=1e-9))
+    # The relax weights interpolate: 1 at their own example, 0 at the other and at rest.
+    rest, ex = np.array([-9.8, 0.0, 0.0]), [relax_example("relax_p18_p85_m68"), relax_example("relax_m10_p85_m45")]
+    relax = np.allclose(relax_weights(rest, ex[0], ex), [1, 0], atol=1e-9) and np.allclose(relax_weights(rest, rest, ex), 0, atol=1e-9)
+    return split and relax and relax_example("flex_T1_T2") is None
 
 
 def volume(co, tri, loops):

@@ -85,6 +85,8 @@ for rig in adult-average male-95 female-5; do
   done
 done
 "$bin" pose --rig male-95 --skin slices --target -52,58,-7 -o "$out/pose_male-95_slices_fig1.usda"
+# Figure 5, where a relax shape weighs 1 (the validator, Blender and usd-core see it at work).
+"$bin" pose --rig male-95 --target 18,108,-68 -o "$out/pose_male-95_smooth_fig5.glb" -o "$out/pose_male-95_smooth_fig5.usda" 2>/dev/null
 "$bin" bake breathing roll circle --quiet -o "$out/clips.usda"
 "$bin" bake roll --skin slices --fps 24 --quiet -o "$out/bake_roll_slices.usda"
 # A rig with another joint count (25, cervical joints included): glTF and USD of one pose and two clips.

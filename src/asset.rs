@@ -86,8 +86,9 @@ impl Body {
     /// The body a fraction `t` (0 to 1) of the way from `a` to `b`, two bodies of one rig and body kind
     /// at nearby statures or weights: positions, normals, morph offsets and bone offsets blend linearly,
     /// rotations spherically; each vertex's skin weights blend over both bodies' influences, the four
-    /// largest kept and normalized. `t` = 0 gives `a` and 1 gives `b`, bit for bit. An error when the
-    /// two differ in vertices, triangles, bones or morph names.
+    /// largest kept and normalized; a relax shape only one body has blends with nothing. `t` = 0 gives
+    /// `a` and 1 gives `b`, bit for bit. An error when the two differ in vertices, triangles, bones or the
+    /// names of their correctives and breathing shape.
     pub fn between(a: &Body, b: &Body, t: f64) -> Result<Body> {
         let mismatch = |what: &str| {
             let text = format!("differs between the two bodies to blend ({what}); blend only bodies of one rig and body kind");
@@ -100,7 +101,10 @@ impl Body {
         if ma.positions.len() != mb.positions.len() || ma.indices != mb.indices || ma.uvs != mb.uvs {
             return Err(mismatch("torso"));
         }
-        if a.morphs.len() != b.morphs.len() || a.morphs.iter().zip(&b.morphs).any(|(p, q)| p.name != q.name) {
+        // The correctives and the breathing shape must match; the relax shapes may differ (a shape one
+        // body lacks weighs nothing there).
+        let fixed = |m: &[Morph]| m.iter().filter(|m| crate::relax::example_of(&m.name).is_none()).map(|m| m.name.clone()).collect::<Vec<_>>();
+        if fixed(&a.morphs) != fixed(&b.morphs) {
             return Err(mismatch("morphs"));
         }
         if t <= 0.0 {
@@ -125,7 +129,17 @@ impl Body {
             joints,
             weights,
         };
-        let morphs = a.morphs.iter().zip(&b.morphs).map(|(p, q)| blend_morph(p, q, tf)).collect();
+        let mut names: Vec<&str> = a.morphs.iter().map(|m| m.name.as_str()).collect();
+        let relax_end = a
+            .morphs
+            .iter()
+            .rposition(|m| crate::relax::example_of(&m.name).is_some())
+            .map_or_else(|| a.morphs.iter().position(|m| m.name == crate::breath::NAME).unwrap_or(a.morphs.len()), |i| i + 1);
+        let extra: Vec<&str> = b.morphs.iter().map(|m| m.name.as_str()).filter(|n| crate::relax::example_of(n).is_some() && !names.contains(n)).collect();
+        names.splice(relax_end..relax_end, extra);
+        let find =
+            |body: &Body, n: &str| body.morphs.iter().find(|m| m.name == n).cloned().unwrap_or_else(|| Morph { name: n.to_string(), ..Morph::default() });
+        let morphs = names.iter().map(|n| blend_morph(&find(a, n), &find(b, n), tf)).collect();
         Ok(Body { skeleton, torso, morphs })
     }
 }
@@ -501,6 +515,15 @@ mod tests {
         b.morphs.pop();
         let e = Body::between(&a, &b, 0.5).unwrap_err().to_string();
         assert!(e.contains("morphs") && e.contains("one rig and body kind"), "{e}");
+        // A relax shape only one body has blends with nothing, in its place before the breathing shape.
+        let mut c = a.clone();
+        let at = c.morphs.len() - usize::from(c.morphs.last().is_some_and(|m| m.name == crate::breath::NAME));
+        c.morphs.insert(at, Morph { name: "relax_p1_p2_p3".into(), indices: vec![3], offsets: vec![glam::Vec3::X] });
+        let m = Body::between(&c, &a, 0.25).unwrap().morphs;
+        let names: Vec<&str> = m.iter().map(|m| m.name.as_str()).collect();
+        assert_eq!(names, c.morphs.iter().map(|m| m.name.as_str()).collect::<Vec<_>>());
+        assert_eq!(m[at].offsets, [glam::Vec3::X * 0.75]);
+        assert_eq!(Body::between(&a, &c, 0.25).unwrap().morphs[at].offsets, [glam::Vec3::X * 0.25]);
         let same = Body::between(&a, &a, 0.5).unwrap();
         assert_eq!(same.torso.indices, a.torso.indices);
         let worst = same.torso.positions.iter().zip(&a.torso.positions).map(|(p, q)| (*p - *q).length()).fold(0.0f32, f32::max);
