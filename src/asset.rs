@@ -308,15 +308,15 @@ impl Asset {
         self.weights_with(|| corrective::weights(&self.rig, pose), crate::relax::sums(pose), 0.0)
     }
 
-    /// The morph weights of key `k` of `anim`: the correctives from its joint rotations, the breathing
-    /// shape from its breathing weight (0 when it has none).
+    /// The morph weights of key `k` of `anim`: the correctives from its joint rotations, the relax shapes
+    /// from its target sums, the breathing shape from its breathing weight (0 when it has none).
     pub fn animation_morph_weights(&self, anim: &Animation, k: usize) -> Vec<f32> {
-        let t = anim.targets[k];
-        self.weights_with(
-            || corrective::weights_of_rotations(&self.rig, anim.frame(k)),
-            [t.flexion, t.axial, t.lateral],
-            anim.breath.get(k).copied().unwrap_or(0.0),
-        )
+        // The key's target sums (the rotations' own sums within 0.01°), or the rotations' sums without one.
+        let at = anim.targets.get(k).map_or_else(
+            || crate::relax::sums(&anim.frame(k).iter().map(|q| crate::pose::rotation_angles(q.as_dquat())).collect::<Vec<_>>()),
+            |t| [t.flexion, t.axial, t.lateral],
+        );
+        self.weights_with(|| corrective::weights_of_rotations(&self.rig, anim.frame(k)), at, anim.breath.get(k).copied().unwrap_or(0.0))
     }
 
     /// The weights of the correctives, then of the relax shapes at a pose of sums `at` (degrees), then
@@ -495,6 +495,21 @@ mod tests {
         let sum: f32 = [0.4, 0.3, 0.15, 0.1].iter().sum();
         for (got, want) in w.iter().zip([0.4, 0.3, 0.15, 0.1]) {
             assert!((got - want / sum).abs() < 1e-6, "{w:?}");
+        }
+    }
+
+    #[test]
+    fn key_weights_without_targets_come_from_the_rotations() {
+        let rig = Rig::resolve("adult-average").unwrap();
+        let asset = Asset::with_body(rig.clone(), &rig.rest_pose(), SkinMode::Smooth, BodyKind::TorsoCut).unwrap();
+        assert!(asset.morphs.iter().any(|m| crate::relax::example_of(&m.name).is_some()), "the torso carries relax shapes");
+        let mut anim = crate::clip::bake(&rig, &crate::clip::Clip::builtin("circle").unwrap(), 30, crate::clip::Length::Cycles(1), &mut |_, _| {}).unwrap();
+        let with: Vec<Vec<f32>> = (0..anim.frames()).map(|k| asset.animation_morph_weights(&anim, k)).collect();
+        anim.targets.clear();
+        for (k, w) in with.iter().enumerate() {
+            let without = asset.animation_morph_weights(&anim, k);
+            assert_eq!(without.len(), w.len());
+            assert!(without.iter().zip(w).all(|(a, b)| (a - b).abs() < 1e-3), "key {k}");
         }
     }
 
